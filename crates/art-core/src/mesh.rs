@@ -1,0 +1,186 @@
+//! Triangle meshes with optional UVs, vertex colours and a texture: the
+//! geometry of one part, in the rest-state object frame.
+
+use crate::{Aabb, Isometry, Vec3};
+
+/// An 8-bit RGB texture, row 0 at the top (as PNG stores it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Texture {
+    pub width: u32,
+    pub height: u32,
+    /// `width · height · 3` bytes, row-major.
+    pub rgb: Vec<u8>,
+}
+
+impl Texture {
+    /// Bilinear lookup at UV (OBJ/glTF convention differs: here `v = 0` is the
+    /// bottom row, as in OBJ; the glTF writer flips `v`). Wraps around.
+    pub fn sample(&self, u: f32, v: f32) -> [f32; 3] {
+        let (w, h) = (self.width as f32, self.height as f32);
+        let x = u.rem_euclid(1.0) * w - 0.5;
+        let y = (1.0 - v.rem_euclid(1.0)) * h - 0.5;
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let px = |xi: f32, yi: f32| -> [f32; 3] {
+            let xi = (xi as i64).rem_euclid(self.width as i64) as usize;
+            let yi = (yi as i64).rem_euclid(self.height as i64) as usize;
+            let i = (yi * self.width as usize + xi) * 3;
+            [self.rgb[i] as f32 / 255.0, self.rgb[i + 1] as f32 / 255.0, self.rgb[i + 2] as f32 / 255.0]
+        };
+        let (a, b, c, d) = (px(x0, y0), px(x0 + 1.0, y0), px(x0, y0 + 1.0), px(x0 + 1.0, y0 + 1.0));
+        std::array::from_fn(|k| {
+            (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy
+        })
+    }
+}
+
+/// A triangle mesh. Triangles are counter-clockwise seen from outside.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TriMesh {
+    pub positions: Vec<[f32; 3]>,
+    pub triangles: Vec<[u32; 3]>,
+    /// Per-vertex texture coordinates (OBJ convention, `v = 0` at the bottom).
+    pub uvs: Option<Vec<[f32; 2]>>,
+    /// Per-vertex linear RGB in [0, 1] (used where there is no texture).
+    pub colors: Option<Vec<[f32; 3]>>,
+    /// Base colour, multiplied with the texture or the vertex colours.
+    pub base_color: [f32; 3],
+    pub texture: Option<Texture>,
+}
+
+impl TriMesh {
+    /// An axis-aligned box with 4 vertices per face (24 in all) so that each
+    /// face has its own UV square, and the given base colour.
+    pub fn cuboid(b: &Aabb, base_color: [f32; 3]) -> TriMesh {
+        let (lo, hi) = (b.min(), b.max());
+        let mut m = TriMesh { base_color, ..Default::default() };
+        let mut uvs = Vec::new();
+        // Each face: outward axis, sign, and two in-face axes (u, v) with u × v = outward.
+        let faces: [(usize, f64, usize, usize); 6] =
+            [(0, 1.0, 1, 2), (0, -1.0, 2, 1), (1, 1.0, 2, 0), (1, -1.0, 0, 2), (2, 1.0, 0, 1), (2, -1.0, 1, 0)];
+        for (axis, sign, ua, va) in faces {
+            let base = m.positions.len() as u32;
+            for (cu, cv) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
+                let mut p = Vec3::zeros();
+                p[axis] = if sign > 0.0 { hi[axis] } else { lo[axis] };
+                p[ua] = lo[ua] + cu * (hi[ua] - lo[ua]);
+                p[va] = lo[va] + cv * (hi[va] - lo[va]);
+                m.positions.push([p.x as f32, p.y as f32, p.z as f32]);
+                uvs.push([cu as f32, cv as f32]);
+            }
+            m.triangles.push([base, base + 1, base + 2]);
+            m.triangles.push([base, base + 2, base + 3]);
+        }
+        m.uvs = Some(uvs);
+        m
+    }
+
+    pub fn vertex(&self, i: usize) -> Vec3 {
+        let p = self.positions[i];
+        Vec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+    }
+
+    /// The bounding box of the vertices; `None` for an empty mesh.
+    pub fn aabb(&self) -> Option<Aabb> {
+        Aabb::from_points((0..self.positions.len()).map(|i| self.vertex(i)))
+    }
+
+    /// The mesh moved by a rigid transform (UVs, colours and texture kept).
+    pub fn transformed(&self, t: &Isometry) -> TriMesh {
+        let mut out = self.clone();
+        for p in &mut out.positions {
+            let q = t * nalgebra::Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+            *p = [q.x as f32, q.y as f32, q.z as f32];
+        }
+        out
+    }
+
+    /// The mesh scaled about the origin, then translated.
+    pub fn scaled_translated(&self, scale: f64, offset: Vec3) -> TriMesh {
+        let mut out = self.clone();
+        for p in &mut out.positions {
+            for k in 0..3 {
+                p[k] = (p[k] as f64 * scale + offset[k]) as f32;
+            }
+        }
+        out
+    }
+
+    /// Appends another mesh's triangles (used to assemble a part from pieces).
+    /// Where the pieces' base colours differ, they become vertex colours;
+    /// UVs are kept only when every piece has them; the first texture wins.
+    pub fn append(&mut self, other: &TriMesh) {
+        if self.positions.is_empty() {
+            *self = other.clone();
+            return;
+        }
+        let offset = self.positions.len() as u32;
+        if self.colors.is_some() || other.colors.is_some() || self.base_color != other.base_color {
+            let mut c: Vec<[f32; 3]> = (0..self.positions.len()).map(|i| self.vertex_color(i)).collect();
+            c.extend((0..other.positions.len()).map(|i| other.vertex_color(i)));
+            self.colors = Some(c);
+            self.base_color = [1.0; 3];
+        }
+        self.uvs = match (self.uvs.take(), &other.uvs) {
+            (Some(mut a), Some(b)) => {
+                a.extend_from_slice(b);
+                Some(a)
+            }
+            _ => None,
+        };
+        if self.texture.is_none() {
+            self.texture = other.texture.clone();
+        }
+        self.positions.extend_from_slice(&other.positions);
+        self.triangles.extend(other.triangles.iter().map(|t| [t[0] + offset, t[1] + offset, t[2] + offset]));
+    }
+
+    /// Total surface area.
+    pub fn area(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let (a, b, c) = (self.vertex(t[0] as usize), self.vertex(t[1] as usize), self.vertex(t[2] as usize));
+                (b - a).cross(&(c - a)).norm() * 0.5
+            })
+            .sum()
+    }
+
+    /// Signed enclosed volume (divergence theorem); positive for a closed,
+    /// outward-oriented mesh.
+    pub fn signed_volume(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let (a, b, c) = (self.vertex(t[0] as usize), self.vertex(t[1] as usize), self.vertex(t[2] as usize));
+                a.dot(&b.cross(&c)) / 6.0
+            })
+            .sum()
+    }
+
+    /// The colour of vertex `i` (texture ignored), base colour applied.
+    pub fn vertex_color(&self, i: usize) -> [f32; 3] {
+        let c = self.colors.as_ref().map_or([1.0; 3], |c| c[i]);
+        std::array::from_fn(|k| c[k] * self.base_color[k])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cuboid_is_closed_and_outward() {
+        let b = Aabb { center: Vec3::new(1.0, 2.0, 3.0), size: Vec3::new(1.0, 2.0, 3.0) };
+        let m = TriMesh::cuboid(&b, [1.0; 3]);
+        assert_eq!(m.positions.len(), 24);
+        assert!((m.signed_volume() - 6.0).abs() < 1e-5);
+        assert!((m.area() - 22.0).abs() < 1e-5);
+        // Every face normal points away from the centre.
+        for t in &m.triangles {
+            let (a, bb, c) = (m.vertex(t[0] as usize), m.vertex(t[1] as usize), m.vertex(t[2] as usize));
+            let n = (bb - a).cross(&(c - a));
+            assert!(n.dot(&((a + bb + c) / 3.0 - b.center)) > 0.0);
+        }
+    }
+}
