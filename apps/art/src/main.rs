@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "art", version, about = "Articulated objects from a few images: reconstruct, export, evaluate")]
+#[command(
+    name = "art",
+    version,
+    about = "Articulated objects from a few images: reconstruct, export, evaluate"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -45,7 +49,8 @@ fn main() -> Result<()> {
     match cli.command {
         Command::ExportExample { out } => {
             let obj = art_core::example::example_object();
-            write_object_folder(&obj, &out, "example").with_context(|| format!("writing {}", out.display()))?;
+            write_object_folder(&obj, &out, "example")
+                .with_context(|| format!("writing {}", out.display()))?;
             println!("wrote {} ({} parts)", out.display(), obj.parts.len());
         }
         Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
@@ -53,13 +58,21 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-fn pose(object: PathBuf, values: Option<Vec<f64>>, state: Option<usize>, out: PathBuf) -> Result<()> {
+fn pose(
+    object: PathBuf,
+    values: Option<Vec<f64>>,
+    state: Option<usize>,
+    out: PathBuf,
+) -> Result<()> {
     let obj = parts_json::read_parts_json(&object.join("parts.json"), true)?;
     let movable = obj.movable().count();
     let per_part: Vec<f64> = match (values, state) {
         (Some(v), _) => {
             if v.len() != movable {
-                bail!("--values has {} entries, but the object has {movable} movable parts", v.len());
+                bail!(
+                    "--values has {} entries, but the object has {movable} movable parts",
+                    v.len()
+                );
             }
             if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
                 bail!("--values: {bad} is not a finite number");
@@ -68,7 +81,11 @@ fn pose(object: PathBuf, values: Option<Vec<f64>>, state: Option<usize>, out: Pa
         }
         (None, Some(t)) => {
             if t >= obj.state_count() {
-                bail!("--state {t}: the object has {} states (0..{})", obj.state_count(), obj.state_count());
+                bail!(
+                    "--state {t}: the object has {} states (0..{})",
+                    obj.state_count(),
+                    obj.state_count()
+                );
             }
             obj.values_at_state(t)
         }

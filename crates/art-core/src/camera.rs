@@ -22,7 +22,14 @@ impl Intrinsics {
     /// field of view in radians.
     pub fn from_fov(width: u32, height: u32, fov_y: f64) -> Self {
         let f = 0.5 * height as f64 / (0.5 * fov_y).tan();
-        Intrinsics { fl_x: f, fl_y: f, cx: width as f64 * 0.5, cy: height as f64 * 0.5, width, height }
+        Intrinsics {
+            fl_x: f,
+            fl_y: f,
+            cx: width as f64 * 0.5,
+            cy: height as f64 * 0.5,
+            width,
+            height,
+        }
     }
 
     /// The same camera for an image resized by `scale` after cropping the
@@ -86,7 +93,9 @@ impl Camera {
         let right = up_hint.cross(&back).normalize(); // camera +X
         let up = back.cross(&right); // camera +Y
         let m = nalgebra::Matrix3::from_columns(&[right, up, back]);
-        let rot = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m));
+        let rot = nalgebra::UnitQuaternion::from_rotation_matrix(
+            &nalgebra::Rotation3::from_matrix_unchecked(m),
+        );
         Camera { intrinsics, world_from_camera: Isometry::from_parts(eye.into(), rot) }
     }
 }

@@ -84,7 +84,8 @@ pub fn canonicalise_joints(obj: &mut ArticulatedObject) {
     for part in obj.parts.iter_mut().skip(1) {
         let Some(joint) = part.joint.as_mut() else { continue };
         let all_nonpositive = part.values.iter().all(|&v| v <= 0.0);
-        let some_negative = part.values.iter().any(|&v| v < 0.0) || (joint.limits[1] <= 0.0 && joint.limits[0] < 0.0);
+        let some_negative = part.values.iter().any(|&v| v < 0.0)
+            || (joint.limits[1] <= 0.0 && joint.limits[0] < 0.0);
         if all_nonpositive && some_negative {
             joint.axis = -joint.axis;
             for v in &mut part.values {
@@ -113,7 +114,10 @@ pub fn convention_violations(obj: &ArticulatedObject) -> Vec<String> {
         }
         for (t, &v) in part.values.iter().enumerate() {
             if v < -1e-9 || v > joint.limits[1] + 1e-9 {
-                out.push(format!("parts[{i}].values[{t}] = {v} is outside [0, {}]", joint.limits[1]));
+                out.push(format!(
+                    "parts[{i}].values[{t}] = {v} is outside [0, {}]",
+                    joint.limits[1]
+                ));
             }
         }
         if joint.kind == JointKind::Prismatic && (joint.pivot - part.bbox.center).norm() > 1e-9 {
@@ -131,11 +135,15 @@ pub fn bounding_sphere(obj: &ArticulatedObject) -> (Vec3, f64) {
     let mut points: Vec<Vec3> = Vec::new();
     for p in &obj.parts {
         match &p.mesh {
-            Some(m) if !m.positions.is_empty() => points.extend((0..m.positions.len()).map(|i| m.vertex(i))),
+            Some(m) if !m.positions.is_empty() => {
+                points.extend((0..m.positions.len()).map(|i| m.vertex(i)))
+            }
             _ => points.extend(p.bbox.corners()),
         }
     }
-    let Some(b) = crate::Aabb::from_points(points.iter().copied()) else { return (Vec3::zeros(), 0.0) };
+    let Some(b) = crate::Aabb::from_points(points.iter().copied()) else {
+        return (Vec3::zeros(), 0.0);
+    };
     let r = points.iter().map(|p| (p - b.center).norm()).fold(0.0, f64::max);
     (b.center, r)
 }

@@ -52,8 +52,16 @@ impl Error {
     }
 
     /// A bad value in `field` of `path`.
-    pub fn field(path: impl AsRef<Path>, field: impl Into<String>, message: impl Into<String>) -> Self {
-        Error::Field { path: path.as_ref().to_path_buf(), field: field.into(), message: message.into() }
+    pub fn field(
+        path: impl AsRef<Path>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Field {
+            path: path.as_ref().to_path_buf(),
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }
 
@@ -65,5 +73,6 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>> {
 /// Parses JSON from a file, naming it in the error.
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let bytes = read_file(path)?;
-    serde_json::from_slice(&bytes).map_err(|source| Error::Json { path: path.to_path_buf(), source })
+    serde_json::from_slice(&bytes)
+        .map_err(|source| Error::Json { path: path.to_path_buf(), source })
 }

@@ -39,18 +39,45 @@ pub fn example_object() -> ArticulatedObject {
     let drawer = Aabb { center: Vec3::new(0.0, -0.03, -0.3), size: Vec3::new(0.9, 0.48, 0.5) };
     let mut drawer_mesh = TriMesh::cuboid(&drawer, [1.0, 1.0, 1.0]);
     drawer_mesh.uvs = None;
-    drawer_mesh.colors =
-        Some(drawer_mesh.positions.iter().map(|p| if p[1] < -0.2 { [0.8, 0.2, 0.2] } else { [0.3, 0.3, 0.3] }).collect());
-    let drawer_joint =
-        Joint { kind: JointKind::Prismatic, axis: UnitVec3::new_normalize(-Vec3::y()), pivot: drawer.center, limits: [0.0, 0.4] };
+    drawer_mesh.colors = Some(
+        drawer_mesh
+            .positions
+            .iter()
+            .map(|p| if p[1] < -0.2 { [0.8, 0.2, 0.2] } else { [0.3, 0.3, 0.3] })
+            .collect(),
+    );
+    let drawer_joint = Joint {
+        kind: JointKind::Prismatic,
+        axis: UnitVec3::new_normalize(-Vec3::y()),
+        pivot: drawer.center,
+        limits: [0.0, 0.4],
+    };
 
     let mut obj = ArticulatedObject {
         radius: 1.0,
         category: Some("example".into()),
         parts: vec![
-            Part { name: "base".into(), bbox: body, joint: None, values: vec![0.0, 0.0], mesh: Some(body_mesh) },
-            Part { name: "part_1".into(), bbox: door, joint: Some(door_joint), values: vec![0.0, 1.1], mesh: Some(door_mesh) },
-            Part { name: "part_2".into(), bbox: drawer, joint: Some(drawer_joint), values: vec![0.0, 0.25], mesh: Some(drawer_mesh) },
+            Part {
+                name: "base".into(),
+                bbox: body,
+                joint: None,
+                values: vec![0.0, 0.0],
+                mesh: Some(body_mesh),
+            },
+            Part {
+                name: "part_1".into(),
+                bbox: door,
+                joint: Some(door_joint),
+                values: vec![0.0, 1.1],
+                mesh: Some(door_mesh),
+            },
+            Part {
+                name: "part_2".into(),
+                bbox: drawer,
+                joint: Some(drawer_joint),
+                values: vec![0.0, 0.25],
+                mesh: Some(drawer_mesh),
+            },
         ],
     };
     normalise_into_sphere(&mut obj, 1.0);

@@ -35,7 +35,10 @@ pub fn normalised_from_physical(kind: JointKind, value: f64, radius: f64) -> f64
 /// `T(x) = O + R(D, θ)(x − O)` with `θ = 2π·S`.
 pub fn world_from_rest(joint: &Joint, value: f64) -> Isometry {
     match joint.kind {
-        JointKind::Prismatic => Isometry::from_parts(Translation3::from(joint.axis.into_inner() * value), UnitQuaternion::identity()),
+        JointKind::Prismatic => Isometry::from_parts(
+            Translation3::from(joint.axis.into_inner() * value),
+            UnitQuaternion::identity(),
+        ),
         JointKind::Revolute => {
             let q = UnitQuaternion::from_axis_angle(&joint.axis, value);
             // x ↦ O + R(x − O) = R x + (O − R O)
@@ -56,10 +59,15 @@ pub fn world_from_rest(joint: &Joint, value: f64) -> Isometry {
 /// The ray parameter `t` is preserved: `world(t)` corresponds to `part(t)`.
 pub fn ray_in_part(ray_in_world: &Ray, joint: &Joint, value: f64) -> Ray {
     match joint.kind {
-        JointKind::Prismatic => Ray::new(ray_in_world.origin - joint.axis.into_inner() * value, ray_in_world.direction),
+        JointKind::Prismatic => {
+            Ray::new(ray_in_world.origin - joint.axis.into_inner() * value, ray_in_world.direction)
+        }
         JointKind::Revolute => {
             let r_inv = rotation(&joint.axis, -value);
-            Ray::new(joint.pivot + r_inv * (ray_in_world.origin - joint.pivot), r_inv * ray_in_world.direction)
+            Ray::new(
+                joint.pivot + r_inv * (ray_in_world.origin - joint.pivot),
+                r_inv * ray_in_world.direction,
+            )
         }
     }
 }
@@ -107,11 +115,7 @@ mod tests {
     }
 
     fn arb_joint() -> impl Strategy<Value = Joint> {
-        (
-            prop::array::uniform3(-1.0f64..1.0),
-            prop::array::uniform3(-1.0f64..1.0),
-            prop::bool::ANY,
-        )
+        (prop::array::uniform3(-1.0f64..1.0), prop::array::uniform3(-1.0f64..1.0), prop::bool::ANY)
             .prop_filter_map("degenerate axis", |(a, o, rev)| {
                 Some(Joint {
                     kind: if rev { JointKind::Revolute } else { JointKind::Prismatic },
@@ -175,11 +179,18 @@ mod tests {
 
     #[test]
     fn revolute_quarter_turn_about_z_through_pivot() {
-        let j = Joint { kind: JointKind::Revolute, axis: UnitVec3::new_normalize(Vec3::z()), pivot: Vec3::new(1.0, 0.0, 0.0), limits: [0.0, 2.0] };
+        let j = Joint {
+            kind: JointKind::Revolute,
+            axis: UnitVec3::new_normalize(Vec3::z()),
+            pivot: Vec3::new(1.0, 0.0, 0.0),
+            limits: [0.0, 2.0],
+        };
         let p = world_from_rest(&j, PI / 2.0) * Point3::new(2.0, 0.0, 0.5);
         assert!((p.coords - Vec3::new(1.0, 1.0, 0.5)).norm() < 1e-12);
         // S = 0.25 is a quarter turn; prismatic S = 0.5 is one radius r… times 2r·S
-        assert!((physical_from_normalised(JointKind::Revolute, 0.25, 1.0) - PI / 2.0).abs() < 1e-12);
+        assert!(
+            (physical_from_normalised(JointKind::Revolute, 0.25, 1.0) - PI / 2.0).abs() < 1e-12
+        );
         assert!((physical_from_normalised(JointKind::Prismatic, 0.25, 2.0) - 1.0).abs() < 1e-12);
     }
 }

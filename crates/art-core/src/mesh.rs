@@ -25,7 +25,11 @@ impl Texture {
             let xi = (xi as i64).rem_euclid(self.width as i64) as usize;
             let yi = (yi as i64).rem_euclid(self.height as i64) as usize;
             let i = (yi * self.width as usize + xi) * 3;
-            [self.rgb[i] as f32 / 255.0, self.rgb[i + 1] as f32 / 255.0, self.rgb[i + 2] as f32 / 255.0]
+            [
+                self.rgb[i] as f32 / 255.0,
+                self.rgb[i + 1] as f32 / 255.0,
+                self.rgb[i + 2] as f32 / 255.0,
+            ]
         };
         let (a, b, c, d) = (px(x0, y0), px(x0 + 1.0, y0), px(x0, y0 + 1.0), px(x0 + 1.0, y0 + 1.0));
         std::array::from_fn(|k| {
@@ -56,8 +60,14 @@ impl TriMesh {
         let mut m = TriMesh { base_color, ..Default::default() };
         let mut uvs = Vec::new();
         // Each face: outward axis, sign, and two in-face axes (u, v) with u × v = outward.
-        let faces: [(usize, f64, usize, usize); 6] =
-            [(0, 1.0, 1, 2), (0, -1.0, 2, 1), (1, 1.0, 2, 0), (1, -1.0, 0, 2), (2, 1.0, 0, 1), (2, -1.0, 1, 0)];
+        let faces: [(usize, f64, usize, usize); 6] = [
+            (0, 1.0, 1, 2),
+            (0, -1.0, 2, 1),
+            (1, 1.0, 2, 0),
+            (1, -1.0, 0, 2),
+            (2, 1.0, 0, 1),
+            (2, -1.0, 1, 0),
+        ];
         for (axis, sign, ua, va) in faces {
             let base = m.positions.len() as u32;
             for (cu, cv) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
@@ -116,7 +126,8 @@ impl TriMesh {
         }
         let offset = self.positions.len() as u32;
         if self.colors.is_some() || other.colors.is_some() || self.base_color != other.base_color {
-            let mut c: Vec<[f32; 3]> = (0..self.positions.len()).map(|i| self.vertex_color(i)).collect();
+            let mut c: Vec<[f32; 3]> =
+                (0..self.positions.len()).map(|i| self.vertex_color(i)).collect();
             c.extend((0..other.positions.len()).map(|i| other.vertex_color(i)));
             self.colors = Some(c);
             self.base_color = [1.0; 3];
@@ -132,7 +143,8 @@ impl TriMesh {
             self.texture = other.texture.clone();
         }
         self.positions.extend_from_slice(&other.positions);
-        self.triangles.extend(other.triangles.iter().map(|t| [t[0] + offset, t[1] + offset, t[2] + offset]));
+        self.triangles
+            .extend(other.triangles.iter().map(|t| [t[0] + offset, t[1] + offset, t[2] + offset]));
     }
 
     /// Total surface area.
@@ -140,7 +152,11 @@ impl TriMesh {
         self.triangles
             .iter()
             .map(|t| {
-                let (a, b, c) = (self.vertex(t[0] as usize), self.vertex(t[1] as usize), self.vertex(t[2] as usize));
+                let (a, b, c) = (
+                    self.vertex(t[0] as usize),
+                    self.vertex(t[1] as usize),
+                    self.vertex(t[2] as usize),
+                );
                 (b - a).cross(&(c - a)).norm() * 0.5
             })
             .sum()
@@ -152,7 +168,11 @@ impl TriMesh {
         self.triangles
             .iter()
             .map(|t| {
-                let (a, b, c) = (self.vertex(t[0] as usize), self.vertex(t[1] as usize), self.vertex(t[2] as usize));
+                let (a, b, c) = (
+                    self.vertex(t[0] as usize),
+                    self.vertex(t[1] as usize),
+                    self.vertex(t[2] as usize),
+                );
                 a.dot(&b.cross(&c)) / 6.0
             })
             .sum()
@@ -178,7 +198,8 @@ mod tests {
         assert!((m.area() - 22.0).abs() < 1e-5);
         // Every face normal points away from the centre.
         for t in &m.triangles {
-            let (a, bb, c) = (m.vertex(t[0] as usize), m.vertex(t[1] as usize), m.vertex(t[2] as usize));
+            let (a, bb, c) =
+                (m.vertex(t[0] as usize), m.vertex(t[1] as usize), m.vertex(t[2] as usize));
             let n = (bb - a).cross(&(c - a));
             assert!(n.dot(&((a + bb + c) / 3.0 - b.center)) > 0.0);
         }

@@ -144,10 +144,16 @@ impl ArticulatedObject {
                 return Err(format!("parts[{i}].bbox is not finite"));
             }
             if p.bbox.size.iter().any(|&s| s <= 0.0) {
-                return Err(format!("parts[{i}].bbox.size must be positive, got {:?}", p.bbox.size.as_slice()));
+                return Err(format!(
+                    "parts[{i}].bbox.size must be positive, got {:?}",
+                    p.bbox.size.as_slice()
+                ));
             }
             if p.values.len() != t {
-                return Err(format!("parts[{i}].values has {} entries, part 0 has {t}", p.values.len()));
+                return Err(format!(
+                    "parts[{i}].values has {} entries, part 0 has {t}",
+                    p.values.len()
+                ));
             }
             if p.values.iter().any(|v| !v.is_finite()) {
                 return Err(format!("parts[{i}].values is not finite"));
@@ -163,8 +169,14 @@ impl ArticulatedObject {
                     if !finite(&j.pivot) {
                         return Err(format!("parts[{i}].pivot is not finite"));
                     }
-                    if !(j.limits[0].is_finite() && j.limits[1].is_finite() && j.limits[0] <= j.limits[1]) {
-                        return Err(format!("parts[{i}].limits must be finite with lower <= upper, got {:?}", j.limits));
+                    if !(j.limits[0].is_finite()
+                        && j.limits[1].is_finite()
+                        && j.limits[0] <= j.limits[1])
+                    {
+                        return Err(format!(
+                            "parts[{i}].limits must be finite with lower <= upper, got {:?}",
+                            j.limits
+                        ));
                     }
                 }
             }

@@ -116,7 +116,11 @@ pub fn rigid_from_matrix(m: &[[f64; 4]; 4]) -> std::result::Result<Isometry, Str
         return Err("not a finite number".into());
     }
     let last = m[3];
-    if last[0].abs() > 1e-6 || last[1].abs() > 1e-6 || last[2].abs() > 1e-6 || (last[3] - 1.0).abs() > 1e-6 {
+    if last[0].abs() > 1e-6
+        || last[1].abs() > 1e-6
+        || last[2].abs() > 1e-6
+        || (last[3] - 1.0).abs() > 1e-6
+    {
         return Err(format!("last row must be [0, 0, 0, 1], got {last:?}"));
     }
     let r = Matrix3::from_fn(|i, j| m[i][j]);
@@ -159,12 +163,21 @@ impl Capture {
         let part_count = match file.part_count {
             None => None,
             Some(n) if n >= 1 => Some(n as usize),
-            Some(n) => return Err(bad("part_count".into(), format!("must be at least 1 (the base), got {n}"))),
+            Some(n) => {
+                return Err(bad(
+                    "part_count".into(),
+                    format!("must be at least 1 (the base), got {n}"),
+                ))
+            }
         };
         let background = match file.background {
             None => [1.0; 3],
-            Some(b) if b.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)) => b.map(|v| v as f32),
-            Some(b) => return Err(bad("background".into(), format!("must be RGB in [0, 1], got {b:?}"))),
+            Some(b) if b.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)) => {
+                b.map(|v| v as f32)
+            }
+            Some(b) => {
+                return Err(bad("background".into(), format!("must be RGB in [0, 1], got {b:?}")))
+            }
         };
         let resolve = |i: usize, field: &str, rel: &str| -> Result<PathBuf> {
             let p = root.join(rel);
@@ -181,28 +194,44 @@ impl Capture {
         let mut frames = Vec::with_capacity(file.frames.len());
         for (i, f) in file.frames.iter().enumerate() {
             let field = |name: &str| format!("frames[{i}].{name}");
-            let world_from_camera = rigid_from_matrix(&f.transform_matrix).map_err(|m| bad(field("transform_matrix"), m))?;
+            let world_from_camera = rigid_from_matrix(&f.transform_matrix)
+                .map_err(|m| bad(field("transform_matrix"), m))?;
             let pick = |own: Option<f64>, top: Option<f64>, name: &str| -> Result<f64> {
-                let v = own.or(top).ok_or_else(|| bad(field(name), format!("missing (neither in the frame nor at the top level)")))?;
+                let v = own.or(top).ok_or_else(|| {
+                    bad(field(name), format!("missing (neither in the frame nor at the top level)"))
+                })?;
                 if !v.is_finite() {
                     return Err(bad(field(name), "not a finite number".into()));
                 }
                 Ok(v)
             };
-            let w = f.w.or(file.w).ok_or_else(|| bad(field("w"), "missing (neither in the frame nor at the top level)".into()))?;
-            let h = f.h.or(file.h).ok_or_else(|| bad(field("h"), "missing (neither in the frame nor at the top level)".into()))?;
+            let w = f.w.or(file.w).ok_or_else(|| {
+                bad(field("w"), "missing (neither in the frame nor at the top level)".into())
+            })?;
+            let h = f.h.or(file.h).ok_or_else(|| {
+                bad(field("h"), "missing (neither in the frame nor at the top level)".into())
+            })?;
             let fl_from_angle = file.camera_angle_x.map(|a| 0.5 * w as f64 / (0.5 * a).tan());
             let fl_x = pick(f.fl_x, file.fl_x.or(fl_from_angle), "fl_x")?;
-            let fl_y = pick(f.fl_y, file.fl_y, "fl_y").or_else(|_| pick(None, Some(fl_x), "fl_y"))?;
+            let fl_y =
+                pick(f.fl_y, file.fl_y, "fl_y").or_else(|_| pick(None, Some(fl_x), "fl_y"))?;
             let cx = pick(f.cx, file.cx, "cx").unwrap_or(w as f64 * 0.5);
             let cy = pick(f.cy, file.cy, "cy").unwrap_or(h as f64 * 0.5);
             if fl_x <= 0.0 || fl_y <= 0.0 {
-                return Err(bad(field("fl_x"), format!("focal lengths must be positive, got ({fl_x}, {fl_y})")));
+                return Err(bad(
+                    field("fl_x"),
+                    format!("focal lengths must be positive, got ({fl_x}, {fl_y})"),
+                ));
             }
             let state = match f.state {
                 None => 0,
                 Some(s) if s >= 0 => s as usize,
-                Some(s) => return Err(bad(field("state"), format!("must be a 0-based state index, got {s}"))),
+                Some(s) => {
+                    return Err(bad(
+                        field("state"),
+                        format!("must be a 0-based state index, got {s}"),
+                    ))
+                }
             };
             let image = resolve(i, "file_path", &f.file_path)?;
             check_size(&image, w, h, json, &field("file_path"))?;
@@ -222,12 +251,16 @@ impl Capture {
                 .map(|(k, p)| resolve(i, &format!("part_paths[{k}]"), p))
                 .collect::<Result<Vec<_>>>()?;
             let depth = f.depth_path.as_ref().map(|p| resolve(i, "depth_path", p)).transpose()?;
-            let partmask = f.partmask_path.as_ref().map(|p| resolve(i, "partmask_path", p)).transpose()?;
+            let partmask =
+                f.partmask_path.as_ref().map(|p| resolve(i, "partmask_path", p)).transpose()?;
             frames.push(CaptureFrame {
                 image,
                 mask,
                 state,
-                camera: Camera { intrinsics: Intrinsics { fl_x, fl_y, cx, cy, width: w, height: h }, world_from_camera },
+                camera: Camera {
+                    intrinsics: Intrinsics { fl_x, fl_y, cx, cy, width: w, height: h },
+                    world_from_camera,
+                },
                 part_images,
                 depth,
                 partmask,
@@ -244,7 +277,10 @@ impl Capture {
                 };
                 return Err(bad(
                     "frames[].state".into(),
-                    format!("state {t} has no frames (states must run 0..T without gaps; seen: {})", seen.join(", ")),
+                    format!(
+                        "state {t} has no frames (states must run 0..T without gaps; seen: {})",
+                        seen.join(", ")
+                    ),
                 ));
             }
         }
@@ -259,17 +295,22 @@ impl Capture {
     /// Decodes frame `i`'s image and mask.
     pub fn load_image(&self, i: usize) -> Result<FrameImage> {
         let frame = &self.frames[i];
-        let img = image::open(&frame.image).map_err(|source| Error::Image { path: frame.image.clone(), source })?;
+        let img = image::open(&frame.image)
+            .map_err(|source| Error::Image { path: frame.image.clone(), source })?;
         let (w, h) = (img.width(), img.height());
         let has_alpha = img.color().has_alpha();
         let rgba = img.to_rgba32f();
         let rgb: Vec<f32> = rgba.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
         let mask = match &frame.mask {
             Some(path) => {
-                let m = image::open(path).map_err(|source| Error::Image { path: path.clone(), source })?.to_luma8();
+                let m = image::open(path)
+                    .map_err(|source| Error::Image { path: path.clone(), source })?
+                    .to_luma8();
                 Some(m.pixels().map(|p| if p[0] > 127 { 1.0 } else { 0.0 }).collect())
             }
-            None if has_alpha => Some(rgba.pixels().map(|p| if p[3] > 0.5 { 1.0 } else { 0.0 }).collect()),
+            None if has_alpha => {
+                Some(rgba.pixels().map(|p| if p[3] > 0.5 { 1.0 } else { 0.0 }).collect())
+            }
             None => None,
         };
         Ok(FrameImage { width: w, height: h, rgb, mask })
@@ -277,7 +318,8 @@ impl Capture {
 }
 
 fn check_size(image: &Path, w: u32, h: u32, json: &Path, field: &str) -> Result<()> {
-    let (iw, ih) = image::image_dimensions(image).map_err(|source| Error::Image { path: image.to_path_buf(), source })?;
+    let (iw, ih) = image::image_dimensions(image)
+        .map_err(|source| Error::Image { path: image.to_path_buf(), source })?;
     if (iw, ih) != (w, h) {
         return Err(Error::field(
             json,
@@ -290,6 +332,7 @@ fn check_size(image: &Path, w: u32, h: u32, json: &Path, field: &str) -> Result<
 
 /// Writes `transforms.json` (pretty-printed) atomically.
 pub fn write_transforms(file: &TransformsFile, path: &Path) -> Result<()> {
-    let text = serde_json::to_string_pretty(file).map_err(|source| Error::Json { path: path.to_path_buf(), source })?;
+    let text = serde_json::to_string_pretty(file)
+        .map_err(|source| Error::Json { path: path.to_path_buf(), source })?;
     crate::atomic::write_file(path, text.as_bytes())
 }

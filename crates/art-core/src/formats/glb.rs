@@ -52,7 +52,12 @@ impl Builder {
     }
 
     /// A float accessor of `N`-vectors; `with_bounds` adds min/max.
-    fn floats<const N: usize>(&mut self, data: &[[f32; N]], target: Option<u32>, with_bounds: bool) -> usize {
+    fn floats<const N: usize>(
+        &mut self,
+        data: &[[f32; N]],
+        target: Option<u32>,
+        with_bounds: bool,
+    ) -> usize {
         let bytes: Vec<u8> = data.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
         let view = self.view(&bytes, target);
         let ty = match N {
@@ -61,10 +66,14 @@ impl Builder {
             3 => "VEC3",
             _ => "VEC4",
         };
-        let mut a = json!({"bufferView": view, "componentType": FLOAT, "count": data.len(), "type": ty});
+        let mut a =
+            json!({"bufferView": view, "componentType": FLOAT, "count": data.len(), "type": ty});
         if with_bounds && !data.is_empty() {
-            let lo: Vec<f32> = (0..N).map(|k| data.iter().map(|v| v[k]).fold(f32::INFINITY, f32::min)).collect();
-            let hi: Vec<f32> = (0..N).map(|k| data.iter().map(|v| v[k]).fold(f32::NEG_INFINITY, f32::max)).collect();
+            let lo: Vec<f32> =
+                (0..N).map(|k| data.iter().map(|v| v[k]).fold(f32::INFINITY, f32::min)).collect();
+            let hi: Vec<f32> = (0..N)
+                .map(|k| data.iter().map(|v| v[k]).fold(f32::NEG_INFINITY, f32::max))
+                .collect();
             a["min"] = json!(lo);
             a["max"] = json!(hi);
         }
@@ -84,14 +93,21 @@ impl Builder {
 /// the rest-state object frame).
 pub fn to_glb_bytes(obj: &ArticulatedObject, meshes: &[TriMesh]) -> Result<Vec<u8>> {
     let mut b = Builder::default();
-    let (mut gl_meshes, mut materials, mut textures, mut images, mut nodes) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut gl_meshes, mut materials, mut textures, mut images, mut nodes) =
+        (vec![], vec![], vec![], vec![], vec![]);
     let mut children = vec![];
     for (k, (part, mesh)) in obj.parts.iter().zip(meshes).enumerate() {
         let origin = part.joint.map_or(crate::Vec3::zeros(), |j| j.pivot);
         let positions: Vec<[f32; 3]> = mesh
             .positions
             .iter()
-            .map(|p| [(p[0] as f64 - origin.x) as f32, (p[1] as f64 - origin.y) as f32, (p[2] as f64 - origin.z) as f32])
+            .map(|p| {
+                [
+                    (p[0] as f64 - origin.x) as f32,
+                    (p[1] as f64 - origin.y) as f32,
+                    (p[2] as f64 - origin.z) as f32,
+                ]
+            })
             .collect();
         let mut attributes = json!({"POSITION": b.floats(&positions, Some(ARRAY_BUFFER), true)});
         let c = mesh.base_color.map(srgb_to_linear);
@@ -118,17 +134,21 @@ pub fn to_glb_bytes(obj: &ArticulatedObject, meshes: &[TriMesh]) -> Result<Vec<u
     }
     let root = nodes.len();
     let half = std::f32::consts::FRAC_1_SQRT_2;
-    nodes.push(json!({"name": "object", "rotation": [-half, 0.0, 0.0, half], "children": children}));
+    nodes
+        .push(json!({"name": "object", "rotation": [-half, 0.0, 0.0, half], "children": children}));
 
     let mut animations = vec![];
     let t = obj.state_count();
     if t >= 2 && obj.movable().next().is_some() {
-        let times: Vec<[f32; 1]> = (0..ANIMATION_KEYS).map(|i| [ANIMATION_SECONDS * i as f32 / (ANIMATION_KEYS - 1) as f32]).collect();
+        let times: Vec<[f32; 1]> = (0..ANIMATION_KEYS)
+            .map(|i| [ANIMATION_SECONDS * i as f32 / (ANIMATION_KEYS - 1) as f32])
+            .collect();
         let input = b.floats(&times, None, true);
         let (mut samplers, mut channels) = (vec![], vec![]);
         for (k, part, joint) in obj.movable() {
             let (first, last) = (part.values[0], part.values[t - 1]);
-            let value_at = |i: usize| first + (last - first) * i as f64 / (ANIMATION_KEYS - 1) as f64;
+            let value_at =
+                |i: usize| first + (last - first) * i as f64 / (ANIMATION_KEYS - 1) as f64;
             let output = match joint.kind {
                 JointKind::Revolute => {
                     let q: Vec<[f32; 4]> = (0..ANIMATION_KEYS)
@@ -172,12 +192,14 @@ pub fn to_glb_bytes(obj: &ArticulatedObject, meshes: &[TriMesh]) -> Result<Vec<u
     if !images.is_empty() {
         doc["images"] = json!(images);
         doc["textures"] = json!(textures);
-        doc["samplers"] = json!([{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}]);
+        doc["samplers"] =
+            json!([{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}]);
     }
     if !animations.is_empty() {
         doc["animations"] = json!(animations);
     }
-    let mut json_bytes = serde_json::to_vec(&doc).map_err(|source| Error::Json { path: "<glb>".into(), source })?;
+    let mut json_bytes =
+        serde_json::to_vec(&doc).map_err(|source| Error::Json { path: "<glb>".into(), source })?;
     while json_bytes.len() % 4 != 0 {
         json_bytes.push(b' ');
     }

@@ -108,6 +108,9 @@ mod tests {
     #[test]
     fn non_finite_tokens_are_quoted_outside_strings_only() {
         let s = r#"{"a": NaN, "b": [-Infinity, 1], "c": "NaN \" Infinity"}"#;
-        assert_eq!(quote_non_finite_tokens(s), r#"{"a": "NaN", "b": ["NaN", 1], "c": "NaN \" Infinity"}"#);
+        assert_eq!(
+            quote_non_finite_tokens(s),
+            r#"{"a": "NaN", "b": ["NaN", 1], "c": "NaN \" Infinity"}"#
+        );
     }
 }

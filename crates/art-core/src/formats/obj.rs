@@ -40,7 +40,10 @@ pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
         }
     }
     let kd = mesh.base_color;
-    let mut mtl = format!("newmtl {name}\nKa 0 0 0\nKd {} {} {}\nKs 0 0 0\nd 1\nillum 1\n", kd[0], kd[1], kd[2]);
+    let mut mtl = format!(
+        "newmtl {name}\nKa 0 0 0\nKd {} {} {}\nKs 0 0 0\nd 1\nillum 1\n",
+        kd[0], kd[1], kd[2]
+    );
     if let (Some(tex), Some(_)) = (&mesh.texture, uvs) {
         let png = dir.join(format!("{name}.png"));
         write_texture_png(tex, &png)?;
@@ -54,8 +57,14 @@ pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
 pub fn texture_png_bytes(tex: &Texture) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
     let enc = image::codecs::png::PngEncoder::new(&mut bytes);
-    image::ImageEncoder::write_image(enc, &tex.rgb, tex.width, tex.height, image::ExtendedColorType::Rgb8)
-        .map_err(|source| Error::Image { path: "<texture>".into(), source })?;
+    image::ImageEncoder::write_image(
+        enc,
+        &tex.rgb,
+        tex.width,
+        tex.height,
+        image::ExtendedColorType::Rgb8,
+    )
+    .map_err(|source| Error::Image { path: "<texture>".into(), source })?;
     Ok(bytes)
 }
 
@@ -67,11 +76,14 @@ fn write_texture_png(tex: &Texture, path: &Path) -> Result<()> {
 /// material's `Kd` as base colour and `map_Kd` as texture.
 pub fn read_obj(path: &Path) -> Result<TriMesh> {
     if !path.is_file() {
-        return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file does not exist")));
+        return Err(Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file does not exist"),
+        ));
     }
     let opts = tobj::LoadOptions { single_index: true, triangulate: true, ..Default::default() };
-    let (models, materials) =
-        tobj::load_obj(path, &opts).map_err(|e| Error::Obj { path: path.to_path_buf(), message: e.to_string() })?;
+    let (models, materials) = tobj::load_obj(path, &opts)
+        .map_err(|e| Error::Obj { path: path.to_path_buf(), message: e.to_string() })?;
     let mut mesh = TriMesh::default();
     let mut colors: Vec<[f32; 3]> = Vec::new();
     let mut uvs: Vec<[f32; 2]> = Vec::new();
@@ -80,9 +92,13 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
         let mm = &m.mesh;
         let offset = mesh.positions.len() as u32;
         let n = mm.positions.len() / 3;
-        mesh.positions.extend((0..n).map(|i| [mm.positions[3 * i], mm.positions[3 * i + 1], mm.positions[3 * i + 2]]));
+        mesh.positions.extend(
+            (0..n).map(|i| [mm.positions[3 * i], mm.positions[3 * i + 1], mm.positions[3 * i + 2]]),
+        );
         if mm.vertex_color.len() == 3 * n {
-            colors.extend((0..n).map(|i| [mm.vertex_color[3 * i], mm.vertex_color[3 * i + 1], mm.vertex_color[3 * i + 2]]));
+            colors.extend((0..n).map(|i| {
+                [mm.vertex_color[3 * i], mm.vertex_color[3 * i + 1], mm.vertex_color[3 * i + 2]]
+            }));
         }
         if mm.texcoords.len() == 2 * n {
             uvs.extend((0..n).map(|i| [mm.texcoords[2 * i], mm.texcoords[2 * i + 1]]));
@@ -107,8 +123,11 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
             }
             if let Some(tex) = &mat.diffuse_texture {
                 let tex_path = path.parent().unwrap_or(Path::new(".")).join(tex);
-                let img = image::open(&tex_path).map_err(|source| Error::Image { path: tex_path.clone(), source })?.to_rgb8();
-                mesh.texture = Some(Texture { width: img.width(), height: img.height(), rgb: img.into_raw() });
+                let img = image::open(&tex_path)
+                    .map_err(|source| Error::Image { path: tex_path.clone(), source })?
+                    .to_rgb8();
+                mesh.texture =
+                    Some(Texture { width: img.width(), height: img.height(), rgb: img.into_raw() });
             }
         }
     }

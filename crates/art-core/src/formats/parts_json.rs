@@ -2,7 +2,9 @@
 //! reconstruction or a ground truth.
 
 use super::read_json_fields;
-use crate::{Aabb, ArticulatedObject, Error, Joint, JointKind, Motion, Part, Result, UnitVec3, Vec3};
+use crate::{
+    Aabb, ArticulatedObject, Error, Joint, JointKind, Motion, Part, Result, UnitVec3, Vec3,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -68,10 +70,16 @@ pub fn to_file(obj: &ArticulatedObject) -> PartsFile {
 pub fn from_file(file: &PartsFile, path: &Path) -> Result<ArticulatedObject> {
     let bad = |field: String, msg: String| Error::field(path, field, msg);
     if file.format != FORMAT {
-        return Err(bad("format".into(), format!("expected \"{FORMAT}\", got \"{}\"", file.format)));
+        return Err(bad(
+            "format".into(),
+            format!("expected \"{FORMAT}\", got \"{}\"", file.format),
+        ));
     }
     if !(file.radius.is_finite() && file.radius > 0.0) {
-        return Err(bad("radius".into(), format!("must be a positive number, got {}", file.radius)));
+        return Err(bad(
+            "radius".into(),
+            format!("must be a positive number, got {}", file.radius),
+        ));
     }
     if file.parts.is_empty() {
         return Err(bad("parts".into(), "an object needs at least one part (the base)".into()));
@@ -81,7 +89,10 @@ pub fn from_file(file: &PartsFile, path: &Path) -> Result<ArticulatedObject> {
     for (i, e) in file.parts.iter().enumerate() {
         let f = |name: &str| format!("parts[{i}].{name}");
         if e.index != i {
-            return Err(bad(f("index"), format!("must be {i} (parts are listed in order), got {}", e.index)));
+            return Err(bad(
+                f("index"),
+                format!("must be {i} (parts are listed in order), got {}", e.index),
+            ));
         }
         let finite3 = |v: &[f64; 3], name: &str| -> Result<Vec3> {
             if v.iter().all(|x| x.is_finite()) {
@@ -93,12 +104,18 @@ pub fn from_file(file: &PartsFile, path: &Path) -> Result<ArticulatedObject> {
         let center = finite3(&e.bbox.center, "bbox.center")?;
         let size = finite3(&e.bbox.size, "bbox.size")?;
         if size.iter().any(|&s| s <= 0.0) {
-            return Err(bad(f("bbox.size"), format!("side lengths must be positive, got {:?}", e.bbox.size)));
+            return Err(bad(
+                f("bbox.size"),
+                format!("side lengths must be positive, got {:?}", e.bbox.size),
+            ));
         }
         if e.values.len() != state_count {
             return Err(bad(
                 f("values"),
-                format!("has {} entries, but parts[0].values has {state_count} (one per state)", e.values.len()),
+                format!(
+                    "has {} entries, but parts[0].values has {state_count} (one per state)",
+                    e.values.len()
+                ),
             ));
         }
         if e.values.iter().any(|v| !v.is_finite()) {
@@ -106,22 +123,42 @@ pub fn from_file(file: &PartsFile, path: &Path) -> Result<ArticulatedObject> {
         }
         let joint = match (i, e.motion) {
             (0, Motion::Static) => None,
-            (0, m) => return Err(bad(f("motion"), format!("part 0 is the base and must be \"static\", got \"{}\"", m.as_str()))),
-            (_, Motion::Static) => return Err(bad(f("motion"), "only part 0 may be \"static\"".into())),
+            (0, m) => {
+                return Err(bad(
+                    f("motion"),
+                    format!("part 0 is the base and must be \"static\", got \"{}\"", m.as_str()),
+                ))
+            }
+            (_, Motion::Static) => {
+                return Err(bad(f("motion"), "only part 0 may be \"static\"".into()))
+            }
             (_, m) => {
-                let kind = if m == Motion::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
-                let axis = finite3(e.axis.as_ref().ok_or_else(|| bad(f("axis"), "required for a movable part".into()))?, "axis")?;
+                let kind =
+                    if m == Motion::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
+                let axis = finite3(
+                    e.axis
+                        .as_ref()
+                        .ok_or_else(|| bad(f("axis"), "required for a movable part".into()))?,
+                    "axis",
+                )?;
                 if axis.norm() < 1e-9 {
                     return Err(bad(f("axis"), "must not be zero".into()));
                 }
                 let pivot = match (&e.pivot, kind) {
                     (Some(p), _) => finite3(p, "pivot")?,
                     (None, JointKind::Prismatic) => center,
-                    (None, JointKind::Revolute) => return Err(bad(f("pivot"), "required for a revolute part".into())),
+                    (None, JointKind::Revolute) => {
+                        return Err(bad(f("pivot"), "required for a revolute part".into()))
+                    }
                 };
                 let limits = match e.limits {
                     Some(l) if l.iter().all(|v| v.is_finite()) && l[0] <= l[1] => l,
-                    Some(l) => return Err(bad(f("limits"), format!("must be finite [lower, upper] with lower <= upper, got {l:?}"))),
+                    Some(l) => {
+                        return Err(bad(
+                            f("limits"),
+                            format!("must be finite [lower, upper] with lower <= upper, got {l:?}"),
+                        ))
+                    }
                     // FORMATS.md: a prediction's limits, where the model gives none.
                     None => [
                         e.values.iter().copied().fold(0.0, f64::min),
@@ -131,7 +168,13 @@ pub fn from_file(file: &PartsFile, path: &Path) -> Result<ArticulatedObject> {
                 Some(Joint { kind, axis: UnitVec3::new_normalize(axis), pivot, limits })
             }
         };
-        parts.push(Part { name: e.name.clone(), bbox: Aabb { center, size }, joint, values: e.values.clone(), mesh: None });
+        parts.push(Part {
+            name: e.name.clone(),
+            bbox: Aabb { center, size },
+            joint,
+            values: e.values.clone(),
+            mesh: None,
+        });
     }
     Ok(ArticulatedObject { radius: file.radius, category: file.category.clone(), parts })
 }
@@ -155,6 +198,7 @@ pub fn read_parts_json(path: &Path, load_meshes: bool) -> Result<ArticulatedObje
 /// Writes `parts.json` atomically (pretty-printed).
 pub fn write_parts_json(obj: &ArticulatedObject, path: &Path) -> Result<()> {
     obj.validate().map_err(Error::Invalid)?;
-    let text = serde_json::to_string_pretty(&to_file(obj)).map_err(|source| Error::Json { path: path.to_path_buf(), source })?;
+    let text = serde_json::to_string_pretty(&to_file(obj))
+        .map_err(|source| Error::Json { path: path.to_path_buf(), source })?;
     crate::atomic::write_file(path, text.as_bytes())
 }

@@ -50,8 +50,11 @@ pub fn to_urdf_string(obj: &ArticulatedObject, robot_name: &str) -> String {
         let mesh_offset = -origin;
         let mass = DENSITY * part.bbox.volume();
         let d = part.bbox.size;
-        let (ixx, iyy, izz) =
-            (mass / 12.0 * (d.y * d.y + d.z * d.z), mass / 12.0 * (d.x * d.x + d.z * d.z), mass / 12.0 * (d.x * d.x + d.y * d.y));
+        let (ixx, iyy, izz) = (
+            mass / 12.0 * (d.y * d.y + d.z * d.z),
+            mass / 12.0 * (d.x * d.x + d.z * d.z),
+            mass / 12.0 * (d.x * d.x + d.y * d.y),
+        );
         let com = part.bbox.center - origin;
         let mesh = format!("meshes/part_{k}.obj");
         let _ = writeln!(s, "  <link name=\"{}\">", link_name(k));
@@ -107,7 +110,8 @@ pub struct UrdfJoint {
 /// Reads the joints of a URDF file (through `urdf-rs`).
 pub fn read_urdf_joints(path: &Path) -> Result<Vec<UrdfJoint>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let robot = urdf_rs::read_from_string(&text).map_err(|e| Error::Urdf { path: path.to_path_buf(), message: e.to_string() })?;
+    let robot = urdf_rs::read_from_string(&text)
+        .map_err(|e| Error::Urdf { path: path.to_path_buf(), message: e.to_string() })?;
     Ok(robot
         .joints
         .iter()
