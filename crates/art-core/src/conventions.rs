@@ -6,6 +6,10 @@
 use crate::{ArticulatedObject, JointKind, Vec3};
 use std::cmp::Ordering;
 
+/// The category of the static multi-part pre-training objects: the only
+/// objects whose parts beyond the base may be static (they have no joints).
+pub const STATIC_CATEGORY: &str = "static";
+
 /// Tolerance of the part order rule, as a fraction of the radius `r`.
 pub const ORDER_TOLERANCE: f64 = 0.05;
 
@@ -107,6 +111,13 @@ pub fn convention_violations(obj: &ArticulatedObject) -> Vec<String> {
     let mut out = Vec::new();
     if !is_sorted(obj) {
         out.push("movable parts are not in the part order".to_string());
+    }
+    if obj.category.as_deref() != Some(STATIC_CATEGORY) {
+        for (i, p) in obj.parts.iter().enumerate().skip(1) {
+            if p.joint.is_none() {
+                out.push(format!("parts[{i}] is static, but only part 0 may be (outside the \"{STATIC_CATEGORY}\" pre-training objects)"));
+            }
+        }
     }
     for (i, part, joint) in obj.movable() {
         if joint.limits[0] != 0.0 {

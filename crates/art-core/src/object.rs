@@ -127,7 +127,7 @@ impl ArticulatedObject {
     }
 
     /// Checks the structural invariants every file and command relies on:
-    /// at least one part, only part 0 static, the same number of values on
+    /// at least one part, part 0 static, the same number of values on
     /// every part, finite numbers, unit axes, positive box sizes, limits in
     /// order. Returns a message naming the part and field.
     pub fn validate(&self) -> Result<(), String> {
@@ -161,7 +161,9 @@ impl ArticulatedObject {
             match (i, &p.joint) {
                 (0, Some(_)) => return Err("parts[0] is the base and must be static".into()),
                 (0, None) => {}
-                (_, None) => return Err(format!("parts[{i}] is static, but only part 0 may be")),
+                // Static parts beyond the base occur only in the pre-training
+                // objects (category "static"); see conventions::convention_violations.
+                (_, None) => {}
                 (_, Some(j)) => {
                     if !finite(&j.axis) || ((j.axis.norm() - 1.0).abs() > 1e-6) {
                         return Err(format!("parts[{i}].axis must be a finite unit vector"));

@@ -85,6 +85,14 @@ pub fn to_urdf_string(obj: &ArticulatedObject, robot_name: &str) -> String {
         );
         let _ = writeln!(s, "  </joint>");
     }
+    // Static parts beyond the base (pre-training objects only) are fixed.
+    for (k, _) in obj.parts.iter().enumerate().skip(1).filter(|(_, p)| p.joint.is_none()) {
+        let _ = writeln!(
+            s,
+            "  <joint name=\"joint_{k}\" type=\"fixed\">\n    <parent link=\"base\"/>\n    <child link=\"{}\"/>\n    <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n  </joint>",
+            link_name(k)
+        );
+    }
     let _ = writeln!(s, "</robot>");
     s
 }
