@@ -26,6 +26,24 @@ enum Command {
         #[arg(short, long)]
         out: PathBuf,
     },
+    /// Generate a dataset of procedural articulated objects: one sample folder
+    /// per object sequence (capture + per-part images + novel views + ground truth).
+    Generate(GenerateArgs),
+    /// Write a contact sheet of a dataset: a row per sample with its input
+    /// views in every state and the part-index image.
+    Preview {
+        /// Dataset folder (holding sample folders).
+        dataset: PathBuf,
+        /// Output PNG.
+        #[arg(short, long)]
+        out: PathBuf,
+        /// Pixels per tile.
+        #[arg(long, default_value_t = 96)]
+        tile: u32,
+        /// At most this many samples (rows).
+        #[arg(long, default_value_t = 32)]
+        limit: usize,
+    },
     /// Pose an object folder (one holding parts.json) at joint values and
     /// write each part's posed mesh (object frame, vertex order kept) as
     /// OUT/part_K.obj, plus the whole object as OUT/posed.obj.
@@ -44,6 +62,50 @@ enum Command {
     },
 }
 
+#[derive(clap::Args, Debug)]
+struct GenerateArgs {
+    /// A category (laptop, dishwasher, fridge, drawer-cabinet, bucket,
+    /// microwave, storage, static) or `all` (every articulated category).
+    #[arg(long, default_value = "all")]
+    category: String,
+    /// Objects per category.
+    #[arg(long, default_value_t = 10)]
+    count: u64,
+    /// First object seed inside the split.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Split (disjoint seed ranges): train, val or test.
+    #[arg(long, default_value = "train")]
+    split: String,
+    /// Sequences (trajectories) per object.
+    #[arg(long, default_value_t = 1)]
+    sequences: u64,
+    /// Input views per state.
+    #[arg(long, default_value_t = 4)]
+    views: usize,
+    /// Articulation states per sequence.
+    #[arg(long, default_value_t = 2)]
+    states: usize,
+    /// Held-out novel views per state.
+    #[arg(long, default_value_t = 8)]
+    novel: usize,
+    /// Input resolution (square images).
+    #[arg(long, default_value_t = 128)]
+    res: u32,
+    /// Per-part supervision resolution (default: 2 × --res).
+    #[arg(long)]
+    sup_res: Option<u32>,
+    /// Background colour, R,G,B in [0, 1].
+    #[arg(long, value_delimiter = ',', default_value = "1,1,1")]
+    background: Vec<f32>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output dataset folder.
+    #[arg(short, long)]
+    out: PathBuf,
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -54,6 +116,11 @@ fn main() -> Result<()> {
             println!("wrote {} ({} parts)", out.display(), obj.parts.len());
         }
         Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
+        Command::Generate(args) => generate(args)?,
+        Command::Preview { dataset, out, tile, limit } => {
+            let n = art_data::preview::write_contact_sheet(&dataset, &out, tile, limit)?;
+            println!("wrote {} ({n} samples)", out.display());
+        }
     }
     Ok(())
 }
@@ -101,4 +168,69 @@ fn pose(
     dir.commit()?;
     println!("wrote {}", out.display());
     Ok(())
+}
+
+fn generate(a: GenerateArgs) -> Result<()> {
+    use art_data::dataset::{generate, DatasetSpec, Outcome, Split};
+    use art_data::Category;
+    let categories = if a.category == "all" {
+        Category::ARTICULATED.to_vec()
+    } else {
+        vec![Category::from_name(&a.category).with_context(|| format!("--category: unknown category `{}`", a.category))?]
+    };
+    let split = Split::from_name(&a.split).with_context(|| format!("--split: expected train, val or test, got `{}`", a.split))?;
+    if a.background.len() != 3 || a.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        bail!("--background: expected R,G,B in [0, 1], got {:?}", a.background);
+    }
+    if a.views == 0 || a.states == 0 || a.res < 8 {
+        bail!("--views and --states must be at least 1 and --res at least 8");
+    }
+    let sample = art_data::sample::SampleSettings {
+        views: a.views,
+        states: a.states,
+        novel: a.novel,
+        res: a.res,
+        sup_res: a.sup_res.unwrap_or(2 * a.res),
+        background: [a.background[0], a.background[1], a.background[2]],
+        ..Default::default()
+    };
+    let spec = DatasetSpec { categories, count: a.count, seed: a.seed, split, sequences: a.sequences, sample };
+    let total = art_data::dataset::jobs(&spec)?.len();
+    if let Some(t) = a.threads {
+        rayon_threads(t)?;
+    }
+    let bar = indicatif::ProgressBar::new(total as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} samples ({per_sec}, eta {eta}) {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let start = std::time::Instant::now();
+    let results = generate(&spec, &a.out, &|job, _| {
+        bar.set_message(job.name());
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    let (mut written, mut images, mut encode, mut render) = (0usize, 0usize, 0.0, 0.0);
+    for (_, o) in &results {
+        if let Outcome::Written(s) = o {
+            written += 1;
+            images += s.images;
+            encode += s.encode_s;
+            render += s.render_s;
+        }
+    }
+    let skipped = results.len() - written;
+    let worker_s = (secs * rayon::current_num_threads() as f64).max(1e-9);
+    println!(
+        "generated {written} samples ({skipped} already there), {images} images in {secs:.1} s: {:.2} samples/s; render {:.0}%, PNG encoding {:.0}% of worker time",
+        written as f64 / secs.max(1e-9),
+        100.0 * render / worker_s,
+        100.0 * encode / worker_s,
+    );
+    Ok(())
+}
+
+fn rayon_threads(n: usize) -> Result<()> {
+    rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")
 }

@@ -147,6 +147,37 @@ impl TriMesh {
             .extend(other.triangles.iter().map(|t| [t[0] + offset, t[1] + offset, t[2] + offset]));
     }
 
+    /// The same mesh with vertices renumbered in the order the triangles
+    /// first use them (unused vertices dropped). OBJ readers such as `tobj`
+    /// re-index vertices that way, so the OBJ writer stores this order to
+    /// keep vertex order stable through a write and a read.
+    pub fn in_first_use_order(&self) -> TriMesh {
+        let mut new_index = vec![u32::MAX; self.positions.len()];
+        let mut order: Vec<usize> = Vec::with_capacity(self.positions.len());
+        let triangles = self
+            .triangles
+            .iter()
+            .map(|t| {
+                t.map(|i| {
+                    let slot = &mut new_index[i as usize];
+                    if *slot == u32::MAX {
+                        *slot = order.len() as u32;
+                        order.push(i as usize);
+                    }
+                    *slot
+                })
+            })
+            .collect();
+        TriMesh {
+            positions: order.iter().map(|&i| self.positions[i]).collect(),
+            triangles,
+            uvs: self.uvs.as_ref().map(|u| order.iter().map(|&i| u[i]).collect()),
+            colors: self.colors.as_ref().map(|c| order.iter().map(|&i| c[i]).collect()),
+            base_color: self.base_color,
+            texture: self.texture.clone(),
+        }
+    }
+
     /// Total surface area.
     pub fn area(&self) -> f64 {
         self.triangles

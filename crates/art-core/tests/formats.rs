@@ -242,11 +242,19 @@ fn parts_json_unknown_motion_is_rejected() {
 
 #[test]
 fn parts_json_static_rules_are_enforced() {
+    // A static part beyond the base reads (pre-training objects have them),
+    // but breaks the conventions of an articulated category...
+    let (_d, p) = parts_dir(|d| {
+        d["parts"][1]["motion"] = json!("static");
+        d["parts"][1]["values"] = json!([0.0, 0.0]);
+    });
+    let obj = parts_json::read_parts_json(&p, false).expect("static part reads");
+    assert!(art_core::conventions::convention_violations(&obj).iter().any(|v| v.contains("only part 0")));
+    // ...and a static part cannot move.
     let (_d, p) = parts_dir(|d| d["parts"][1]["motion"] = json!("static"));
-    assert_eq!(
-        field_error(parts_json::read_parts_json(&p, false).expect_err("static")).0,
-        "parts[1].motion"
-    );
+    let (field, msg) = field_error(parts_json::read_parts_json(&p, false).expect_err("moving static part"));
+    assert_eq!(field, "parts[1].values");
+    assert!(msg.contains("static"), "{msg}");
     let (_d, p) = parts_dir(|d| d["parts"][0]["motion"] = json!("revolute"));
     assert_eq!(
         field_error(parts_json::read_parts_json(&p, false).expect_err("base")).0,
@@ -378,4 +386,23 @@ fn object_folder_has_every_file_and_fails_without_leftovers() {
         .map(|e| e.file_name())
         .collect();
     assert_eq!(leftovers.len(), 1, "{leftovers:?}");
+}
+
+#[test]
+fn obj_round_trip_keeps_vertex_order_that_is_not_first_use_order() {
+    let mut m = art_core::TriMesh::cuboid(&art_core::Aabb { center: art_core::Vec3::zeros(), size: art_core::Vec3::repeat(1.0) }, [0.5; 3]);
+    m.triangles.reverse();
+    for t in &mut m.triangles {
+        t.reverse();
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    obj::write_obj(&m, dir.path(), "m").expect("write");
+    let back = obj::read_obj(&dir.path().join("m.obj")).expect("read");
+    let written = m.in_first_use_order();
+    assert_ne!(written.positions, m.positions, "the test needs a mesh out of first-use order");
+    assert_eq!(back.positions, written.positions);
+    assert_eq!(back.triangles, written.triangles);
+    assert_eq!(back.uvs, written.uvs);
+    // Written again, it stays as it is.
+    assert_eq!(back.in_first_use_order(), back);
 }

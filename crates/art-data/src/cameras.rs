@@ -24,7 +24,7 @@ impl Default for CameraRanges {
             azimuth_deg: (-70.0, 70.0),
             elevation_deg: (5.0, 45.0),
             fov_deg: 40.0,
-            distance_factor: 0.9,
+            distance_factor: 1.05,
         }
     }
 }

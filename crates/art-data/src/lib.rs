@@ -14,3 +14,6 @@ pub mod shapes;
 pub mod trajectory;
 
 pub use categories::{build_object, Category, ObjectSpec};
+pub mod dataset;
+pub mod sample;
+pub mod preview;

@@ -7,12 +7,17 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Writes `dir/NAME.obj`, `dir/NAME.mtl` and, if the mesh has a texture,
-/// `dir/NAME.png`.
+/// `dir/NAME.png`. Vertices are written in first-use order
+/// ([`TriMesh::in_first_use_order`]) so that reading keeps their order.
 pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
+    let ordered = mesh.in_first_use_order();
+    let mesh = &ordered;
     let mut obj = String::new();
     let _ = writeln!(obj, "# art: part mesh in the rest-state object frame (+Z up)");
     let _ = writeln!(obj, "mtllib {name}.mtl");
-    let _ = writeln!(obj, "o {name}");
+    // The object name must differ from the URDF link name (`part_K`):
+    // yourdfpy otherwise drops the <collision> origin offset.
+    let _ = writeln!(obj, "o {name}_mesh");
     for (i, p) in mesh.positions.iter().enumerate() {
         match &mesh.colors {
             Some(c) => {
@@ -73,17 +78,24 @@ fn write_texture_png(tex: &Texture, path: &Path) -> Result<()> {
 }
 
 /// Reads an OBJ file (all its objects merged into one mesh) with its first
-/// material's `Kd` as base colour and `map_Kd` as texture.
+/// material's `Kd` as base colour and `map_Kd` as texture. Vertices come in
+/// the order the faces first use them (one per position/UV pair) — the
+/// file's own order for files our writer made. Where every face uses the same
+/// index for position and texture coordinate, the faster multi-index path
+/// is taken.
 pub fn read_obj(path: &Path) -> Result<TriMesh> {
     if !path.is_file() {
-        return Err(Error::io(
-            path,
-            std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file does not exist"),
-        ));
+        return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file does not exist")));
     }
-    let opts = tobj::LoadOptions { single_index: true, triangulate: true, ..Default::default() };
-    let (models, materials) = tobj::load_obj(path, &opts)
-        .map_err(|e| Error::Obj { path: path.to_path_buf(), message: e.to_string() })?;
+    let load = |single_index: bool| {
+        let opts = tobj::LoadOptions { single_index, triangulate: true, ..Default::default() };
+        tobj::load_obj(path, &opts).map_err(|e| Error::Obj { path: path.to_path_buf(), message: e.to_string() })
+    };
+    let (mut models, mut materials) = load(false)?;
+    let shared_indices = models.iter().all(|m| m.mesh.texcoord_indices.is_empty() || m.mesh.texcoord_indices == m.mesh.indices);
+    if !shared_indices {
+        (models, materials) = load(true)?;
+    }
     let mut mesh = TriMesh::default();
     let mut colors: Vec<[f32; 3]> = Vec::new();
     let mut uvs: Vec<[f32; 2]> = Vec::new();
@@ -92,13 +104,9 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
         let mm = &m.mesh;
         let offset = mesh.positions.len() as u32;
         let n = mm.positions.len() / 3;
-        mesh.positions.extend(
-            (0..n).map(|i| [mm.positions[3 * i], mm.positions[3 * i + 1], mm.positions[3 * i + 2]]),
-        );
+        mesh.positions.extend((0..n).map(|i| [mm.positions[3 * i], mm.positions[3 * i + 1], mm.positions[3 * i + 2]]));
         if mm.vertex_color.len() == 3 * n {
-            colors.extend((0..n).map(|i| {
-                [mm.vertex_color[3 * i], mm.vertex_color[3 * i + 1], mm.vertex_color[3 * i + 2]]
-            }));
+            colors.extend((0..n).map(|i| [mm.vertex_color[3 * i], mm.vertex_color[3 * i + 1], mm.vertex_color[3 * i + 2]]));
         }
         if mm.texcoords.len() == 2 * n {
             uvs.extend((0..n).map(|i| [mm.texcoords[2 * i], mm.texcoords[2 * i + 1]]));

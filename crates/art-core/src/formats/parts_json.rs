@@ -129,8 +129,14 @@ pub fn from_file(file: &PartsFile, path: &Path) -> Result<ArticulatedObject> {
                     format!("part 0 is the base and must be \"static\", got \"{}\"", m.as_str()),
                 ))
             }
+            // Only the pre-training objects (category "static") have static
+            // parts beyond the base; conventions::convention_violations flags
+            // them anywhere else.
             (_, Motion::Static) => {
-                return Err(bad(f("motion"), "only part 0 may be \"static\"".into()))
+                if e.values.iter().any(|&v| v != 0.0) {
+                    return Err(bad(f("values"), "a static part's values must all be 0".into()));
+                }
+                None
             }
             (_, m) => {
                 let kind =

@@ -1,0 +1,121 @@
+//! A dataset: samples for every `(category, object, sequence)` of a split,
+//! generated in parallel (rayon) and deterministically — each sample's
+//! randomness comes only from `(category, object seed, sequence)`, so the
+//! thread count changes nothing. Re-running over a partly written dataset
+//! skips the samples already there (a sample folder appears only complete).
+//!
+//! Splits are disjoint seed ranges: an object's seed is `split base + seed +
+//! index`, with the bases below, and a split may hold at most
+//! [`SPLIT_SIZE`] objects per category.
+
+use crate::categories::Category;
+use crate::sample::{sequence_for, write_sample, DataError, SampleSettings, SampleStats};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Objects per category a split can hold.
+pub const SPLIT_SIZE: u64 = 1_000_000;
+
+/// The dataset splits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Split {
+    /// Object seeds `0 .. 1e6`.
+    Train,
+    /// Object seeds `1e6 .. 2e6`.
+    Val,
+    /// Object seeds `2e6 .. 3e6`.
+    Test,
+}
+
+impl Split {
+    pub fn base(self) -> u64 {
+        match self {
+            Split::Train => 0,
+            Split::Val => SPLIT_SIZE,
+            Split::Test => 2 * SPLIT_SIZE,
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Split> {
+        match name {
+            "train" => Some(Split::Train),
+            "val" => Some(Split::Val),
+            "test" => Some(Split::Test),
+            _ => None,
+        }
+    }
+}
+
+/// What to generate.
+#[derive(Debug, Clone)]
+pub struct DatasetSpec {
+    pub categories: Vec<Category>,
+    /// Objects per category.
+    pub count: u64,
+    pub seed: u64,
+    pub split: Split,
+    /// Sequences per object.
+    pub sequences: u64,
+    pub sample: SampleSettings,
+}
+
+/// One sample to write.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Job {
+    pub category: Category,
+    pub object_seed: u64,
+    pub sequence: u64,
+}
+
+impl Job {
+    /// The sample's folder name, e.g. `storage_0000012_s1`.
+    pub fn name(&self) -> String {
+        format!("{}_{:07}_s{}", self.category.name(), self.object_seed, self.sequence)
+    }
+}
+
+/// Every job of a spec, in a fixed order.
+pub fn jobs(spec: &DatasetSpec) -> Result<Vec<Job>, DataError> {
+    if spec.seed.saturating_add(spec.count) > SPLIT_SIZE {
+        return Err(DataError::Invalid(format!(
+            "--seed {} + --count {} leaves the split's seed range (at most {SPLIT_SIZE} objects per category)",
+            spec.seed, spec.count
+        )));
+    }
+    let mut out = vec![];
+    for &category in &spec.categories {
+        for i in 0..spec.count {
+            for sequence in 0..spec.sequences {
+                out.push(Job { category, object_seed: spec.split.base() + spec.seed + i, sequence });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The outcome of one job.
+#[derive(Debug, Clone)]
+pub enum Outcome {
+    Written(SampleStats),
+    Skipped,
+}
+
+/// Generates every sample of `spec` under `out`, calling `progress` after
+/// each one. Returns the outcomes in job order.
+pub fn generate(spec: &DatasetSpec, out: &Path, progress: &(dyn Fn(&Job, &Outcome) + Sync)) -> Result<Vec<(Job, Outcome)>, DataError> {
+    std::fs::create_dir_all(out).map_err(|e| art_core::Error::io(out, e))?;
+    let jobs = jobs(spec)?;
+    jobs.into_par_iter()
+        .map(|job| {
+            let dir: PathBuf = out.join(job.name());
+            let outcome = if dir.join("transforms.json").is_file() {
+                Outcome::Skipped
+            } else {
+                let seq = sequence_for(job.category, job.object_seed, job.sequence, &spec.sample);
+                Outcome::Written(write_sample(&seq, &spec.sample, &job.name(), &dir)?)
+            };
+            progress(&job, &outcome);
+            Ok((job, outcome))
+        })
+        .collect()
+}

@@ -1,0 +1,235 @@
+//! One dataset sample (FORMATS.md, "A dataset sample"): an object sequence
+//! rendered as a capture (input views per state: RGB, mask, depth, part
+//! index), each part rendered alone at the supervision resolution, held-out
+//! novel views, and the ground truth (parts.json, URDF, meshes, GLB). The
+//! whole folder is written atomically.
+
+use crate::cameras::{input_cameras, novel_cameras, CameraRanges};
+use crate::categories::{build_object, Category, ObjectSpec};
+use crate::trajectory::draw_states;
+use art_core::atomic::AtomicDir;
+use art_core::camera::Camera;
+use art_core::formats::capture::{matrix_from_rigid, write_transforms, FrameEntry, TransformsFile};
+use art_core::formats::write_object_files;
+use art_core::ArticulatedObject;
+use art_raster::{MeshInstance, Render, RenderSettings, Renderer};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+use std::time::Instant;
+
+/// Errors of the generator.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    #[error(transparent)]
+    Core(#[from] art_core::Error),
+    #[error("encoding {what}: {source}")]
+    Encode { what: String, source: art_raster::EncodeError },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// How every sample is rendered (the `art generate` flags).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleSettings {
+    /// Input views per state (V).
+    pub views: usize,
+    /// Articulation states per sequence (T).
+    pub states: usize,
+    /// Held-out views per state.
+    pub novel: usize,
+    /// Input resolution (square).
+    pub res: u32,
+    /// Per-part supervision resolution (default 2 × `res`).
+    pub sup_res: u32,
+    pub cameras: CameraRanges,
+    pub background: [f32; 3],
+    /// Radius `r` of the bounding sphere.
+    pub radius: f64,
+}
+
+impl Default for SampleSettings {
+    fn default() -> Self {
+        SampleSettings { views: 4, states: 2, novel: 8, res: 128, sup_res: 256, cameras: CameraRanges::default(), background: [1.0; 3], radius: 1.0 }
+    }
+}
+
+/// What writing one sample cost.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SampleStats {
+    pub images: usize,
+    pub render_s: f64,
+    pub encode_s: f64,
+    pub total_s: f64,
+}
+
+/// splitmix64: a fixed, platform-independent mix for deriving seeds.
+pub fn mix(a: u64, b: u64) -> u64 {
+    let mut z = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_add(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn category_id(c: Category) -> u64 {
+    c.name().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3))
+}
+
+/// The object of `(category, object_seed)`: the same whatever the sequence.
+pub fn object_for(category: Category, object_seed: u64, radius: f64) -> ObjectSpec {
+    let mut rng = ChaCha8Rng::seed_from_u64(mix(category_id(category), object_seed));
+    build_object(category, &mut rng, radius)
+}
+
+/// A sequence of an object: the object with its per-state values, and the
+/// input cameras per state `cameras[t][v]`.
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    pub object: ArticulatedObject,
+    pub cameras: Vec<Vec<Camera>>,
+    pub novel: Vec<Camera>,
+}
+
+/// Draws sequence `sequence` of an object.
+pub fn sequence_for(category: Category, object_seed: u64, sequence: u64, s: &SampleSettings) -> Sequence {
+    let spec = object_for(category, object_seed, s.radius);
+    let mut rng = ChaCha8Rng::seed_from_u64(mix(mix(category_id(category), object_seed), sequence + 1));
+    let values = draw_states(&spec, s.states, &mut rng);
+    let mut object = spec.object;
+    for (p, v) in object.parts.iter_mut().zip(values) {
+        p.values = v;
+    }
+    let cameras = (0..s.states).map(|_| input_cameras(&mut rng, s.views, s.res, &s.cameras, s.radius)).collect();
+    let novel = novel_cameras(s.novel, s.res, &s.cameras, s.radius);
+    Sequence { object, cameras, novel }
+}
+
+/// The instances of `object` posed at state `t` (only part `only`, if given).
+pub fn posed_instances(object: &ArticulatedObject, t: usize, only: Option<usize>) -> Vec<MeshInstance<'_>> {
+    object
+        .parts
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| only.is_none_or(|o| o == *k))
+        .filter_map(|(k, p)| {
+            let v = p.values.get(t).copied().unwrap_or(0.0);
+            p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(v), k as u8))
+        })
+        .collect()
+}
+
+struct Writer<'a> {
+    dir: &'a Path,
+    stats: SampleStats,
+}
+
+impl Writer<'_> {
+    fn png(&mut self, rel: &str, what: &str, encode: impl FnOnce() -> Result<Vec<u8>, art_raster::EncodeError>) -> Result<(), DataError> {
+        let t = Instant::now();
+        let bytes = encode().map_err(|source| DataError::Encode { what: format!("{what} {rel}"), source })?;
+        self.stats.encode_s += t.elapsed().as_secs_f64();
+        let path = self.dir.join(rel);
+        std::fs::write(&path, bytes).map_err(|e| art_core::Error::io(&path, e))?;
+        self.stats.images += 1;
+        Ok(())
+    }
+
+    fn render(&mut self, renderer: &mut Renderer, inst: &[MeshInstance], cam: &Camera, settings: &RenderSettings) -> Render {
+        let t = Instant::now();
+        let r = renderer.render(inst, cam, settings);
+        self.stats.render_s += t.elapsed().as_secs_f64();
+        r
+    }
+}
+
+fn frame_entry(cam: &Camera, file_path: String) -> FrameEntry {
+    FrameEntry { file_path, transform_matrix: matrix_from_rigid(&cam.world_from_camera), ..Default::default() }
+}
+
+fn intrinsics_file(cam: &Camera, part_count: Option<usize>, background: [f32; 3], frames: Vec<FrameEntry>) -> TransformsFile {
+    let k = cam.intrinsics;
+    TransformsFile {
+        fl_x: Some(k.fl_x),
+        fl_y: Some(k.fl_y),
+        cx: Some(k.cx),
+        cy: Some(k.cy),
+        w: Some(k.width),
+        h: Some(k.height),
+        part_count: part_count.map(|n| n as i64),
+        background: Some(background.map(|c| c as f64)),
+        frames,
+        ..Default::default()
+    }
+}
+
+fn mkdirs(root: &Path, dirs: &[&str]) -> Result<(), DataError> {
+    for d in dirs {
+        let p = root.join(d);
+        std::fs::create_dir_all(&p).map_err(|e| art_core::Error::io(&p, e))?;
+    }
+    Ok(())
+}
+
+/// Renders and writes one sample folder at `out` (atomically).
+pub fn write_sample(seq: &Sequence, s: &SampleSettings, robot_name: &str, out: &Path) -> Result<SampleStats, DataError> {
+    let start = Instant::now();
+    let atomic = AtomicDir::create(out)?;
+    let root_buf = atomic.path().to_path_buf();
+    let root = root_buf.as_path();
+    mkdirs(root, &["images", "masks", "depth", "partmasks", "parts", "novel/images", "gt"])?;
+    let mut w = Writer { dir: root, stats: SampleStats::default() };
+    let mut renderer = Renderer::new();
+    let settings = RenderSettings { background: s.background, ..Default::default() };
+    let obj = &seq.object;
+    let mut frames = vec![];
+    for (t, cams) in seq.cameras.iter().enumerate() {
+        let all = posed_instances(obj, t, None);
+        for (v, cam) in cams.iter().enumerate() {
+            let name = format!("s{t}_v{v}");
+            let r = w.render(&mut renderer, &all, cam, &settings);
+            w.png(&format!("images/{name}.png"), "image", || r.rgb_png())?;
+            w.png(&format!("masks/{name}.png"), "mask", || r.mask_png())?;
+            w.png(&format!("depth/{name}.png"), "depth", || r.depth_png())?;
+            w.png(&format!("partmasks/{name}.png"), "part index", || r.part_png())?;
+            let scale = s.sup_res as f64 / s.res as f64;
+            let sup_cam = Camera { intrinsics: cam.intrinsics.cropped_resized(0.0, 0.0, scale, s.sup_res, s.sup_res), ..*cam };
+            let mut part_paths = vec![];
+            for k in 0..obj.parts.len() {
+                let one = posed_instances(obj, t, Some(k));
+                let r = w.render(&mut renderer, &one, &sup_cam, &settings);
+                let rel = format!("parts/{name}_p{k}.png");
+                w.png(&rel, "part image", || r.rgba_png())?;
+                part_paths.push(rel);
+            }
+            let mut f = frame_entry(cam, format!("images/{name}.png"));
+            f.mask_path = Some(format!("masks/{name}.png"));
+            f.depth_path = Some(format!("depth/{name}.png"));
+            f.partmask_path = Some(format!("partmasks/{name}.png"));
+            f.part_paths = Some(part_paths);
+            f.state = Some(t as i64);
+            frames.push(f);
+        }
+    }
+    let first = seq.cameras.first().and_then(|c| c.first()).ok_or_else(|| DataError::Invalid("a sample needs at least one view".into()))?;
+    write_transforms(&intrinsics_file(first, Some(obj.parts.len()), s.background, frames), &root.join("transforms.json"))?;
+
+    let mut novel_frames = vec![];
+    for t in 0..s.states {
+        let all = posed_instances(obj, t, None);
+        for (v, cam) in seq.novel.iter().enumerate() {
+            let rel = format!("images/s{t}_v{v}.png");
+            let r = w.render(&mut renderer, &all, cam, &settings);
+            w.png(&format!("novel/{rel}"), "novel image", || r.rgb_png())?;
+            let mut f = frame_entry(cam, rel);
+            f.state = Some(t as i64);
+            novel_frames.push(f);
+        }
+    }
+    if let Some(cam) = seq.novel.first() {
+        write_transforms(&intrinsics_file(cam, Some(obj.parts.len()), s.background, novel_frames), &root.join("novel/transforms.json"))?;
+    }
+    write_object_files(obj, &root.join("gt"), robot_name)?;
+    atomic.commit()?;
+    w.stats.total_s = start.elapsed().as_secs_f64();
+    Ok(w.stats)
+}

@@ -1,0 +1,84 @@
+//! Dataset samples: the folder layout of FORMATS.md, readable as a capture,
+//! and byte-identical for the same seed whatever the thread count.
+
+use art_core::formats::capture::Capture;
+use art_core::formats::parts_json::read_parts_json;
+use art_data::dataset::{generate, DatasetSpec, Outcome, Split};
+use art_data::sample::SampleSettings;
+use art_data::Category;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn small_spec(categories: Vec<Category>) -> DatasetSpec {
+    DatasetSpec {
+        categories,
+        count: 1,
+        seed: 3,
+        split: Split::Train,
+        sequences: 1,
+        sample: SampleSettings { views: 2, states: 2, novel: 2, res: 32, sup_res: 64, ..Default::default() },
+    }
+}
+
+fn files(root: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("ls").flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(root).expect("prefix").to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&p).expect("read"));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn same_seed_gives_byte_identical_samples_whatever_the_threads() {
+    let spec = small_spec(vec![Category::Storage, Category::Microwave]);
+    let a = tempfile::tempdir().expect("tmp");
+    let b = tempfile::tempdir().expect("tmp");
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
+    one.install(|| generate(&spec, a.path(), &|_, _| {})).expect("generate");
+    two.install(|| generate(&spec, b.path(), &|_, _| {})).expect("generate");
+    let (fa, fb) = (files(a.path()), files(b.path()));
+    assert!(fa.len() > 20);
+    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>());
+    for (k, v) in &fa {
+        assert!(fb[k] == *v, "{k} differs");
+    }
+}
+
+#[test]
+fn a_sample_is_a_capture_with_ground_truth_and_extras() {
+    let spec = small_spec(vec![Category::DrawerCabinet]);
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = generate(&spec, dir.path(), &|_, _| {}).expect("generate");
+    let sample = dir.path().join(out[0].0.name());
+    let cap = Capture::read(&sample).expect("capture");
+    assert_eq!(cap.state_count, 2);
+    assert_eq!(cap.frames.len(), 4);
+    let gt = read_parts_json(&sample.join("gt/parts.json"), true).expect("gt");
+    assert_eq!(gt.category.as_deref(), Some("drawer-cabinet"));
+    assert_eq!(cap.part_count, Some(gt.parts.len()));
+    for (i, f) in cap.frames.iter().enumerate() {
+        assert_eq!(f.part_images.len(), gt.parts.len());
+        assert_eq!(image::image_dimensions(&f.part_images[0]).expect("dims"), (64, 64));
+        assert!(f.depth.is_some() && f.partmask.is_some() && f.mask.is_some());
+        let img = cap.load_image(i).expect("image");
+        assert!(img.mask.expect("mask").iter().any(|&m| m > 0.5), "object visible");
+    }
+    let novel = Capture::read(sample.join("novel")).expect("novel capture");
+    assert_eq!(novel.frames.len(), 4);
+    for f in ["gt/object.urdf", "gt/object.glb", "gt/meshes/part_0.obj"] {
+        assert!(sample.join(f).is_file(), "{f}");
+    }
+    // Re-running skips the complete sample.
+    let again = generate(&spec, dir.path(), &|_, _| {}).expect("generate");
+    assert!(matches!(again[0].1, Outcome::Skipped));
+}

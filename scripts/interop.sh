@@ -1,0 +1,131 @@
+#!/usr/bin/env bash
+# Interop test: do MuJoCo, PyBullet, yourdfpy, trimesh and the Khronos
+# glTF-Validator read art's object folders (object.urdf, object.glb, meshes/)
+# the way shared/FORMATS.md says?
+#
+# usage: scripts/interop.sh [ART_BIN] [extra interop.py arguments...]
+#
+#   ART_BIN   the art binary (default: $CARGO_TARGET_DIR/release/art, else
+#             target/release/art; falls back to .../debug/art when there is
+#             no release build)
+#   extra arguments go to scripts/interop.py, e.g. more folders to check:
+#             scripts/interop.sh target/release/art --object gt/ --object out/
+#
+# Environment:
+#   ART_INTEROP_DIR   where the tools live (default: <repo>/.interop):
+#                     venv/ (Python: mujoco, pybullet, yourdfpy, trimesh, numpy)
+#                     node/ (npm: gltf-validator). Made once, reused after.
+#   PYTHON            interpreter to build the venv from (default: python3)
+#   ART_INTEROP_KEEP  1: keep the temporary folder with the exported example
+#
+# Exit status: 0 all checks pass; non-zero otherwise (the failing checks are
+# listed at the end of the output).
+set -euo pipefail
+
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+SCRIPTS="$REPO/scripts"
+INTEROP_DIR="${ART_INTEROP_DIR:-$REPO/.interop}"
+VENV="$INTEROP_DIR/venv"
+NODE_PREFIX="$INTEROP_DIR/node"
+PYTHON="${PYTHON:-python3}"
+
+# Pinned tool versions (the exact versions this test was written against).
+PY_REQUIREMENTS=(mujoco==4.0.1 pybullet==3.2.7 yourdfpy==0.0.60 trimesh==5.2.5 numpy==2.4.6)
+PY_CONSTRAINTS="$SCRIPTS/interop-constraints.txt" # their dependencies, pinned too
+GLTF_VALIDATOR="gltf-validator@2.0.0-dev.3.10"
+
+log() { printf '[interop] %s\n' "$*" >&2; }
+die() { printf '[interop] error: %s\n' "$*" >&2; exit 1; }
+
+# ---- the art binary -------------------------------------------------------
+ART="${1:-}"
+if [ $# -gt 0 ]; then shift; fi
+if [ -z "$ART" ]; then
+  target="${CARGO_TARGET_DIR:-$REPO/target}"
+  if [ -x "$target/release/art" ]; then
+    ART="$target/release/art"
+  elif [ -x "$target/debug/art" ]; then
+    ART="$target/debug/art"
+    log "no release build; using $ART"
+  else
+    die "no art binary at $target/release/art (build it, or pass its path as the first argument)"
+  fi
+fi
+[ -x "$ART" ] || die "art binary '$ART' is not an executable file"
+ART="$(cd "$(dirname "$ART")" && pwd)/$(basename "$ART")"
+
+mkdir -p "$INTEROP_DIR"
+INTEROP_DIR="$(cd "$INTEROP_DIR" && pwd)"
+VENV="$INTEROP_DIR/venv"
+NODE_PREFIX="$INTEROP_DIR/node"
+
+# ---- Python venv (made once; remade when the pins change) ------------------
+stamp_text() {
+  {
+    printf '%s\n' "${PY_REQUIREMENTS[@]}"
+    if [ -f "$PY_CONSTRAINTS" ]; then cat "$PY_CONSTRAINTS"; fi
+    "$PYTHON" -c 'import sys; print(sys.version)'
+  } | cksum | cut -d' ' -f1
+}
+STAMP="$(stamp_text)"
+if [ -f "$VENV/.interop-ok" ] && [ "$(cat "$VENV/.interop-ok")" = "$STAMP" ] && [ -x "$VENV/bin/python" ]; then
+  log "reusing Python venv $VENV"
+else
+  command -v "$PYTHON" >/dev/null || die "no '$PYTHON' to make the venv with (set PYTHON)"
+  log "creating Python venv $VENV (first run: downloads ~300 MB, a few minutes)"
+  rm -rf "$VENV"
+  "$PYTHON" -m venv "$VENV"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip
+  constraint_args=()
+  if [ -f "$PY_CONSTRAINTS" ]; then constraint_args=(-c "$PY_CONSTRAINTS"); fi
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --prefer-binary \
+    ${constraint_args[@]+"${constraint_args[@]}"} "${PY_REQUIREMENTS[@]}"
+  if ! out="$("$VENV/bin/python" -c 'import mujoco, pybullet, yourdfpy, trimesh, numpy, scipy' 2>&1)"; then
+    printf '%s\n' "$out" >&2
+    die "the new venv cannot import the tools"
+  fi
+  printf '%s\n' "$STAMP" >"$VENV/.interop-ok"
+fi
+
+# ---- gltf-validator (npm) ---------------------------------------------------
+command -v node >/dev/null || die "node is not installed (needed for gltf-validator)"
+want_version="${GLTF_VALIDATOR#gltf-validator@}"
+have_version="$(node -e 'try{console.log(require(process.argv[1]).version)}catch(e){}' \
+  "$NODE_PREFIX/node_modules/gltf-validator/package.json" 2>/dev/null || true)"
+if [ "$have_version" = "$want_version" ]; then
+  log "reusing $GLTF_VALIDATOR in $NODE_PREFIX"
+else
+  command -v npm >/dev/null || die "npm is not installed (needed to install gltf-validator)"
+  log "installing $GLTF_VALIDATOR into $NODE_PREFIX"
+  mkdir -p "$NODE_PREFIX"
+  npm install --prefix "$NODE_PREFIX" --no-audit --no-fund --save-exact --loglevel=error "$GLTF_VALIDATOR" >&2
+fi
+
+# ---- the objects to check ---------------------------------------------------
+WORK="$(mktemp -d "${TMPDIR:-/tmp}/art-interop.XXXXXX")"
+if [ "${ART_INTEROP_KEEP:-0}" = 1 ]; then
+  log "keeping $WORK"
+else
+  trap 'rm -rf "$WORK"' EXIT
+fi
+
+log "art: $ART"
+"$ART" export-example -o "$WORK/example" >&2 || die "\`art export-example\` failed"
+
+log "versions: $("$VENV/bin/python" -c 'import mujoco, pybullet, yourdfpy, trimesh, numpy, importlib.metadata as m; print(", ".join(f"{p} {m.version(p)}" for p in ("mujoco", "pybullet", "yourdfpy", "trimesh", "numpy")))' 2>/dev/null), gltf-validator $want_version, node $(node --version)"
+
+# One generated ground truth per category (small renders: only gt/ matters here).
+objects=(--object "$WORK/example")
+for category in laptop dishwasher fridge drawer-cabinet bucket microwave storage static; do
+  "$ART" generate --category "$category" --count 1 --seed 0 --views 1 --novel 0 --res 16 --sup-res 16 \
+    -o "$WORK/generated" >&2 || die "\`art generate --category $category\` failed"
+done
+for gt in "$WORK"/generated/*/gt; do
+  objects+=(--object "$gt")
+done
+
+"$VENV/bin/python" "$SCRIPTS/interop.py" \
+  --art "$ART" \
+  --validator-modules "$NODE_PREFIX/node_modules" \
+  "${objects[@]}" \
+  "$@"
