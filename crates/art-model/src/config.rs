@@ -1,0 +1,201 @@
+//! The model's configuration and its presets (`paper`, `small`, `tiny`),
+//! saved as JSON beside every checkpoint.
+
+use serde::{Deserialize, Serialize};
+
+/// Which tokens query in a cross-attention block.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CrossDirection {
+    /// Part tokens are queries, image tokens keys and values: cross blocks
+    /// update the **part tokens** and leave the image tokens as they are
+    /// (the LRM family, and the paper's own "routing visual information to a
+    /// compact set of part slots"). The default.
+    PartQueries,
+    /// Image tokens are queries, part tokens keys and values, as the paper's
+    /// text reads literally: cross blocks update the **image tokens** and the
+    /// part tokens change only in self-attention blocks.
+    ImageQueries,
+}
+
+/// One transformer block's kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BlockKind {
+    /// Attention between image and part tokens ([`CrossDirection`]).
+    Cross,
+    /// Self-attention over the concatenation of image and part tokens.
+    SelfAttention,
+}
+
+/// Every size of the network. Defaults are the `tiny` preset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelConfig {
+    /// Preset name this was made from (informational).
+    pub preset: String,
+    /// Input images are resized to `image_size²` (paper: 128).
+    pub image_size: usize,
+    /// Patch side in pixels (paper: 8).
+    pub patch_size: usize,
+    /// Number of articulation states T the head predicts dynamics for (paper: 2).
+    pub states: usize,
+    /// Token width (paper: 256).
+    pub dim: usize,
+    /// Attention heads (paper: 16).
+    pub heads: usize,
+    /// Number of transformer blocks (paper: 32).
+    pub blocks: usize,
+    /// The repeating group of block kinds (paper: 3 cross, then 1 self).
+    pub block_pattern: Vec<BlockKind>,
+    pub cross_direction: CrossDirection,
+    /// MLP hidden width as a multiple of `dim`.
+    pub mlp_ratio: usize,
+    /// Part slots P0, the base included (paper: 8).
+    pub slots: usize,
+    /// Token grid side g per plane pair (paper: 24, i.e. 24² planes).
+    pub plane_grid: usize,
+    /// Upsampling of the token grid to the plane resolution (paper: 8,
+    /// 24² → 192²).
+    pub plane_upsample: usize,
+    /// Feature channels per plane.
+    pub plane_channels: usize,
+    /// Radius r of the bounding sphere (FORMATS.md: 1).
+    pub radius: f64,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig::tiny()
+    }
+}
+
+impl ModelConfig {
+    /// The paper's model: 128² inputs, 8×8 patches, T = 2, embedding 256,
+    /// 16 heads, 32 blocks (3:1 cross/self), P0 = 8 slots, 24² hexa-plane
+    /// tokens upsampled to 192². Channels per plane are not given in the
+    /// paper; 32 as in LIRM-style hexa-planes.
+    pub fn paper() -> Self {
+        ModelConfig {
+            preset: "paper".into(),
+            image_size: 128,
+            patch_size: 8,
+            states: 2,
+            dim: 256,
+            heads: 16,
+            blocks: 32,
+            block_pattern: vec![BlockKind::Cross, BlockKind::Cross, BlockKind::Cross, BlockKind::SelfAttention],
+            cross_direction: CrossDirection::PartQueries,
+            mlp_ratio: 4,
+            slots: 8,
+            plane_grid: 24,
+            plane_upsample: 8,
+            plane_channels: 32,
+            radius: 1.0,
+        }
+    }
+
+    /// Between the two: 128² inputs, embedding 192, 12 blocks, 8² tokens per
+    /// plane pair upsampled 8× to 64² planes.
+    pub fn small() -> Self {
+        ModelConfig {
+            preset: "small".into(),
+            dim: 192,
+            heads: 6,
+            blocks: 12,
+            plane_grid: 8,
+            plane_channels: 16,
+            ..ModelConfig::paper()
+        }
+    }
+
+    /// Small enough to train on 2 CPU cores: 64² inputs, embedding 128,
+    /// 8 blocks, 4² tokens per plane pair upsampled 8× to 32² planes with 16
+    /// channels.
+    pub fn tiny() -> Self {
+        ModelConfig {
+            preset: "tiny".into(),
+            image_size: 64,
+            dim: 128,
+            heads: 4,
+            blocks: 8,
+            plane_grid: 4,
+            plane_channels: 16,
+            ..ModelConfig::paper()
+        }
+    }
+
+    /// A preset by name.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(ModelConfig::paper()),
+            "small" => Some(ModelConfig::small()),
+            "tiny" => Some(ModelConfig::tiny()),
+            _ => None,
+        }
+    }
+
+    /// Tokens per part slot: `3g²` plane tokens plus one articulation token.
+    pub fn tokens_per_slot(&self) -> usize {
+        3 * self.plane_grid * self.plane_grid + 1
+    }
+
+    /// Plane resolution `g · upsample`.
+    pub fn plane_resolution(&self) -> usize {
+        self.plane_grid * self.plane_upsample
+    }
+
+    /// Patches per image side.
+    pub fn patches_per_side(&self) -> usize {
+        self.image_size / self.patch_size
+    }
+
+    /// Width of one patch's raw features: RGB + 6 Plücker channels per pixel.
+    pub fn patch_features(&self) -> usize {
+        self.patch_size * self.patch_size * (3 + 6)
+    }
+
+    /// Articulation head outputs: the paper's `14 + T` (centre 3, size 3,
+    /// motion logits 2, axis 3, pivot 3, dynamics T) plus one existence logit
+    /// (beyond the paper, for `--parts auto`).
+    pub fn articulation_outputs(&self) -> usize {
+        14 + self.states + 1
+    }
+
+    /// The kind of block `i`.
+    pub fn block_kind(&self, i: usize) -> BlockKind {
+        self.block_pattern[i % self.block_pattern.len()]
+    }
+
+    /// Checks that the sizes fit together.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("image_size", self.image_size),
+            ("patch_size", self.patch_size),
+            ("states", self.states),
+            ("dim", self.dim),
+            ("heads", self.heads),
+            ("blocks", self.blocks),
+            ("mlp_ratio", self.mlp_ratio),
+            ("slots", self.slots),
+            ("plane_grid", self.plane_grid),
+            ("plane_upsample", self.plane_upsample),
+            ("plane_channels", self.plane_channels),
+        ];
+        if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return Err(format!("{name} must be positive"));
+        }
+        if self.image_size % self.patch_size != 0 {
+            return Err(format!("image_size {} is not a multiple of patch_size {}", self.image_size, self.patch_size));
+        }
+        if self.dim % self.heads != 0 {
+            return Err(format!("dim {} is not a multiple of heads {}", self.dim, self.heads));
+        }
+        if self.block_pattern.is_empty() {
+            return Err("block_pattern must not be empty".into());
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err("radius must be positive".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,88 @@
+//! The two heads (paper Sec. 3.2, "Decoding part properties") and the remaps
+//! of the articulation outputs, each equation in one function.
+
+use crate::config::ModelConfig;
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::activation::{gelu, sigmoid};
+use burn::tensor::{Device, Tensor};
+
+/// Box centre `B_center = 2r·ψ(B̂_center) − r` (paper Eq. for `B_p`).
+pub fn remap_center(raw: Tensor<2>, r: f64) -> Tensor<2> {
+    sigmoid(raw) * (2.0 * r) - r
+}
+
+/// Box size `B_size = 2r·ψ(B̂_size)` (paper Eq. for `B_p`).
+pub fn remap_size(raw: Tensor<2>, r: f64) -> Tensor<2> {
+    sigmoid(raw) * (2.0 * r)
+}
+
+/// Axis `D = D̂ / ‖D̂‖₂` (paper Eq. for `D_p`); a tiny epsilon keeps a zero
+/// output finite.
+pub fn remap_axis(raw: Tensor<2>) -> Tensor<2> {
+    let norm = raw.clone().powf_scalar(2.0).sum_dim(1).sqrt() + 1e-8;
+    raw / norm
+}
+
+/// Pivot `O = 2r·ψ(Ô) − r` (paper Eq. for `O_p`).
+pub fn remap_pivot(raw: Tensor<2>, r: f64) -> Tensor<2> {
+    sigmoid(raw) * (2.0 * r) - r
+}
+
+/// Dynamics `S = 2·ψ(Ŝ) − 1 ∈ [-1, 1]` (paper Eq. for `S_p`).
+pub fn remap_dynamics(raw: Tensor<2>) -> Tensor<2> {
+    sigmoid(raw) * 2.0 - 1.0
+}
+
+/// Part tokens → hexa-planes. Each of a slot's `3g²` plane tokens fills its
+/// cell of the ± planes of its pair with an `u × u` patch of `C` channels
+/// (a linear map per token, i.e. a transposed convolution with kernel and
+/// stride `u`, as LRM-style triplane decoders do).
+#[derive(Module, Debug)]
+pub struct PlaneHead {
+    pub proj: Linear,
+}
+
+impl PlaneHead {
+    pub fn new(cfg: &ModelConfig, device: &Device) -> Self {
+        let u = cfg.plane_upsample;
+        PlaneHead { proj: LinearConfig::new(cfg.dim, 2 * cfg.plane_channels * u * u).init(device) }
+    }
+
+    /// `plane_tokens`: `[P, 3g², dim]` (pair-major: xy, yz, xz; then row-major
+    /// over the g×g grid). Returns `[P, 6, C, R, R]` with `R = g·u`, planes in
+    /// the order `[xy+, xy−, yz+, yz−, xz+, xz−]` (DESIGN.md). Token `(i, j)`
+    /// of a pair covers plane rows `i·u..` (the pair's second axis) and columns
+    /// `j·u..` (its first axis).
+    pub fn forward(&self, plane_tokens: Tensor<3>, cfg: &ModelConfig) -> Tensor<5> {
+        let [p, _, _] = plane_tokens.dims();
+        let (g, u, c) = (cfg.plane_grid, cfg.plane_upsample, cfg.plane_channels);
+        let x = self.proj.forward(plane_tokens); // [P, 3g², 2·C·u·u]
+        // [P, pair, i, j, sign, C, di, dj] → [P, pair, sign, C, i, di, j, dj]
+        let x = x.reshape([p * 3, g, g, 2, c, u, u]);
+        let x = x.permute([0, 3, 4, 1, 5, 2, 6]);
+        x.reshape([p, 6, c, g * u, g * u])
+    }
+}
+
+/// Articulation token → the `14 + T` articulation outputs plus the existence
+/// logit, by a two-layer MLP.
+#[derive(Module, Debug)]
+pub struct ArticulationHead {
+    pub fc1: Linear,
+    pub fc2: Linear,
+}
+
+impl ArticulationHead {
+    pub fn new(cfg: &ModelConfig, device: &Device) -> Self {
+        ArticulationHead {
+            fc1: LinearConfig::new(cfg.dim, cfg.dim).init(device),
+            fc2: LinearConfig::new(cfg.dim, cfg.articulation_outputs()).init(device),
+        }
+    }
+
+    /// `[P, dim]` → raw outputs `[P, 15 + T]`.
+    pub fn forward(&self, tokens: Tensor<2>) -> Tensor<2> {
+        self.fc2.forward(gelu(self.fc1.forward(tokens)))
+    }
+}

@@ -1,0 +1,31 @@
+//! `art-model`: the ART network (paper Sec. 3.2) in burn 0.22 — image tokens
+//! (patches + Plücker rays + stage embeddings), learnable part slots, a
+//! transformer of cross- and self-attention blocks, a hexa-plane head and an
+//! articulation head with the paper's remaps; presets, checkpoints
+//! (safetensors + config JSON) and a FLOP count.
+//!
+//! DINOv2 features (the paper's third kind of token side information) are
+//! not implemented yet; no preset uses them here.
+
+pub mod checkpoint;
+pub mod config;
+pub mod flops;
+pub mod heads;
+pub mod model;
+pub mod tokens;
+pub mod transformer;
+
+pub use config::{BlockKind, CrossDirection, ModelConfig};
+pub use model::{ArtModel, ModelOutput};
+pub use tokens::View;
+
+/// Errors of the model crate.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("model config: {0}")]
+    Config(String),
+    #[error("model input: {0}")]
+    Input(String),
+    #[error("{path}: {message}")]
+    Checkpoint { path: std::path::PathBuf, message: String },
+}

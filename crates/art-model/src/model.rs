@@ -1,0 +1,123 @@
+//! The whole network: image tokens and learnable part slots through the
+//! transformer into the two heads (paper Sec. 3.2, Fig. 2).
+
+use crate::config::ModelConfig;
+use crate::heads::{remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, ArticulationHead, PlaneHead};
+use crate::tokens::{ImageEncoder, View};
+use crate::transformer::Block;
+use crate::ModelError;
+use burn::module::{Module, Param};
+use burn::nn::{Initializer, LayerNorm, LayerNormConfig};
+use burn::tensor::{Device, Tensor};
+
+/// The network's outputs for one object with `P` parts, in the rest-state
+/// object frame; physical meaning as in the paper's `A_p = (B, C, D, O, S)`.
+#[derive(Debug, Clone)]
+pub struct ModelOutput {
+    /// Hexa-planes `[P, 6, C, R, R]`, order `[xy+, xy−, yz+, yz−, xz+, xz−]`.
+    pub planes: Tensor<5>,
+    /// Box centres `[P, 3]`, in `[-r, r]`.
+    pub center: Tensor<2>,
+    /// Box sizes `[P, 3]`, in `[0, 2r]`.
+    pub size: Tensor<2>,
+    /// Motion-type logits `[P, 2]` (prismatic, revolute); row 0 (the base,
+    /// static by construction) is not used.
+    pub motion_logits: Tensor<2>,
+    /// Unit axes `[P, 3]`.
+    pub axis: Tensor<2>,
+    /// Pivots `[P, 3]`, in `[-r, r]`.
+    pub pivot: Tensor<2>,
+    /// Normalised dynamics `S` `[P, T]`, in `[-1, 1]`.
+    pub dynamics: Tensor<2>,
+    /// Existence logits `[P]` (beyond the paper: for `--parts auto`).
+    pub existence: Tensor<1>,
+}
+
+/// ART.
+#[derive(Module, Debug)]
+pub struct ArtModel {
+    pub encoder: ImageEncoder,
+    /// The learnable part slots `[P0, 3g² + 1, dim]`: per slot `3g²` plane
+    /// tokens then one articulation token. Slot 0 is the base.
+    pub slots: Param<Tensor<3>>,
+    pub blocks: Vec<Block>,
+    pub norm: LayerNorm,
+    pub plane_head: PlaneHead,
+    pub articulation_head: ArticulationHead,
+    #[module(skip)]
+    pub config: ModelConfig,
+}
+
+impl ArtModel {
+    /// A freshly initialised model (seed the device for reproducibility:
+    /// `device.seed(s)` before calling).
+    pub fn new(config: &ModelConfig, device: &Device) -> Result<Self, ModelError> {
+        config.validate().map_err(ModelError::Config)?;
+        Ok(ArtModel {
+            encoder: ImageEncoder::new(config, device),
+            slots: Initializer::Normal { mean: 0.0, std: 0.02 }.init([config.slots, config.tokens_per_slot(), config.dim], device),
+            blocks: (0..config.blocks).map(|i| Block::new(config, config.block_kind(i), device)).collect(),
+            norm: LayerNormConfig::new(config.dim).init(device),
+            plane_head: PlaneHead::new(config, device),
+            articulation_head: ArticulationHead::new(config, device),
+            config: config.clone(),
+        })
+    }
+
+    /// Image tokens `[1, N, dim]` and part tokens `[1, P·(3g²+1), dim]` after
+    /// the transformer (exposed for tests of the block directions).
+    pub fn tokens(&self, views: &[View], parts: usize) -> Result<(Tensor<3>, Tensor<3>), ModelError> {
+        let cfg = &self.config;
+        if views.is_empty() {
+            return Err(ModelError::Input("at least one view is needed".into()));
+        }
+        if parts == 0 || parts > cfg.slots {
+            return Err(ModelError::Input(format!("part count {parts} is outside 1..={} (the model's slots)", cfg.slots)));
+        }
+        if let Some(v) = views.iter().find(|v| v.state >= cfg.states) {
+            return Err(ModelError::Input(format!("a view shows state {}, but the model predicts {} states", v.state, cfg.states)));
+        }
+        let s = cfg.image_size;
+        if let Some(v) = views.iter().find(|v| v.rgb.len() != 3 * s * s || v.camera.intrinsics.width as usize != s) {
+            return Err(ModelError::Input(format!(
+                "views must be {s}×{s} RGB with matching intrinsics (got {} values, camera width {})",
+                v.rgb.len(),
+                v.camera.intrinsics.width
+            )));
+        }
+        let device = self.slots.device();
+        let mut image = self.encoder.forward(views, cfg, &device);
+        // Keep the first P slots (paper: "we simply keep the first P slots").
+        let t = cfg.tokens_per_slot();
+        let mut part_tokens = self.slots.val().narrow(0, 0, parts).reshape([1, parts * t, cfg.dim]);
+        for block in &self.blocks {
+            (image, part_tokens) = block.forward(image, part_tokens);
+        }
+        Ok((image, part_tokens))
+    }
+
+    /// One forward pass for an object with `parts` parts (the base included).
+    pub fn forward(&self, views: &[View], parts: usize) -> Result<ModelOutput, ModelError> {
+        let cfg = &self.config;
+        let (_, part_tokens) = self.tokens(views, parts)?;
+        let t = cfg.tokens_per_slot();
+        let x = self.norm.forward(part_tokens).reshape([parts, t, cfg.dim]);
+        let plane_tokens = x.clone().narrow(1, 0, t - 1);
+        let art_tokens = x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]);
+        let planes = self.plane_head.forward(plane_tokens, cfg);
+        let raw = self.articulation_head.forward(art_tokens);
+        let r = cfg.radius;
+        let col = |start: usize, len: usize| raw.clone().narrow(1, start, len);
+        let t_states = cfg.states;
+        Ok(ModelOutput {
+            planes,
+            center: remap_center(col(0, 3), r),
+            size: remap_size(col(3, 3), r),
+            motion_logits: col(6, 2),
+            axis: remap_axis(col(8, 3)),
+            pivot: remap_pivot(col(11, 3), r),
+            dynamics: remap_dynamics(col(14, t_states)),
+            existence: col(14 + t_states, 1).reshape([parts]),
+        })
+    }
+}

@@ -1,0 +1,165 @@
+//! Shapes per preset, the remaps' ranges, the two cross-attention
+//! directions, and checkpoint round trips.
+
+use art_core::camera::{Camera, Intrinsics};
+use art_core::Vec3;
+use art_model::checkpoint;
+use art_model::heads::{remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, PlaneHead};
+use art_model::{ArtModel, BlockKind, CrossDirection, ModelConfig, View};
+use burn::tensor::{Device, Distribution, Tensor};
+
+fn views(cfg: &ModelConfig, v: usize) -> Vec<View> {
+    let s = cfg.image_size;
+    (0..cfg.states)
+        .flat_map(|t| {
+            (0..v).map(move |i| {
+                let a = 0.7 * i as f64 - 0.5;
+                let cam = Camera::look_at(Intrinsics::from_fov(s as u32, s as u32, 0.7), Vec3::new(3.0 * a.sin(), -3.0 * a.cos(), 1.0), Vec3::zeros());
+                let rgb = (0..3 * s * s).map(|k| ((k * 7 + i * 13 + t * 5) % 17) as f32 / 16.0).collect();
+                View { rgb, camera: cam, state: t }
+            })
+        })
+        .collect()
+}
+
+fn small_cfg() -> ModelConfig {
+    ModelConfig { blocks: 4, dim: 32, heads: 2, plane_grid: 2, plane_upsample: 2, plane_channels: 4, image_size: 16, ..ModelConfig::tiny() }
+}
+
+fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
+    (a - b).abs().max().into_scalar::<f32>()
+}
+
+#[test]
+fn output_shapes_of_tiny_and_small() {
+    let dev = Device::flex();
+    for cfg in [ModelConfig::tiny(), ModelConfig::small()] {
+        let model = ArtModel::new(&cfg, &dev).expect("model");
+        let out = model.forward(&views(&cfg, 2), 3).expect("forward");
+        let r = cfg.plane_resolution();
+        assert_eq!(out.planes.dims(), [3, 6, cfg.plane_channels, r, r], "{}", cfg.preset);
+        assert_eq!(out.center.dims(), [3, 3]);
+        assert_eq!(out.size.dims(), [3, 3]);
+        assert_eq!(out.motion_logits.dims(), [3, 2]);
+        assert_eq!(out.axis.dims(), [3, 3]);
+        assert_eq!(out.pivot.dims(), [3, 3]);
+        assert_eq!(out.dynamics.dims(), [3, cfg.states]);
+        assert_eq!(out.existence.dims(), [3]);
+    }
+}
+
+#[test]
+fn paper_preset_sizes_and_head_shapes() {
+    let cfg = ModelConfig::paper();
+    assert_eq!(cfg.tokens_per_slot(), 1729);
+    assert_eq!(cfg.plane_resolution(), 192);
+    assert_eq!(cfg.patches_per_side(), 16);
+    assert_eq!(cfg.articulation_outputs(), 14 + 2 + 1);
+    assert_eq!((0..cfg.blocks).filter(|&i| cfg.block_kind(i) == BlockKind::Cross).count(), 24);
+    let dev = Device::flex();
+    let head = PlaneHead::new(&cfg, &dev);
+    let tokens = Tensor::<3>::random([1, 3 * 24 * 24, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
+    assert_eq!(head.forward(tokens, &cfg).dims(), [1, 6, 32, 192, 192]);
+}
+
+#[test]
+fn plane_head_puts_each_token_in_its_cell() {
+    // With a head whose output depends on the token alone, a token's values
+    // must land in exactly its g×g cell of its pair's two planes.
+    let cfg = small_cfg();
+    let dev = Device::flex();
+    let head = PlaneHead::new(&cfg, &dev);
+    let g = cfg.plane_grid;
+    let n = 3 * g * g;
+    let zeros = Tensor::<3>::zeros([1, n, cfg.dim], &dev);
+    let base = head.forward(zeros.clone(), &cfg);
+    // Perturb token (pair 1 = yz, i = 1, j = 0).
+    let k = g * g + g;
+    let mut data = vec![0.0f32; n * cfg.dim];
+    data[k * cfg.dim] = 5.0;
+    let poked = head.forward(Tensor::<3>::from_data(burn::tensor::TensorData::new(data, [1, n, cfg.dim]), &dev), &cfg);
+    let diff = (poked - base).abs().sum_dim(2).into_data().try_to_vec::<f32>().expect("data");
+    let u = cfg.plane_upsample;
+    let r = cfg.plane_resolution();
+    for plane in 0..6 {
+        for y in 0..r {
+            for x in 0..r {
+                let changed = diff[(plane * r + y) * r + x] > 0.0;
+                let inside = (plane == 2 || plane == 3) && y / u == 1 && x / u == 0;
+                assert_eq!(changed, inside, "plane {plane} texel ({x}, {y})");
+            }
+        }
+    }
+}
+
+#[test]
+fn remaps_stay_in_their_ranges() {
+    let dev = Device::flex();
+    let raw = Tensor::<2>::random([64, 3], Distribution::Normal(0.0, 50.0), &dev);
+    let r = 1.5;
+    let c = remap_center(raw.clone(), r).into_data().try_to_vec::<f32>().expect("v");
+    assert!(c.iter().all(|v| (-1.5..=1.5).contains(v)));
+    let s = remap_size(raw.clone(), r).into_data().try_to_vec::<f32>().expect("v");
+    assert!(s.iter().all(|v| (0.0..=3.0).contains(v)));
+    let p = remap_pivot(raw.clone(), r).into_data().try_to_vec::<f32>().expect("v");
+    assert!(p.iter().all(|v| (-1.5..=1.5).contains(v)));
+    let d = remap_dynamics(raw.clone()).into_data().try_to_vec::<f32>().expect("v");
+    assert!(d.iter().all(|v| (-1.0..=1.0).contains(v)));
+    let a = remap_axis(raw).into_data().try_to_vec::<f32>().expect("v");
+    for row in a.chunks(3) {
+        let n = (row[0] * row[0] + row[1] * row[1] + row[2] * row[2]).sqrt();
+        assert!((n - 1.0).abs() < 1e-4);
+    }
+}
+
+/// With only cross blocks, part queries must leave the image tokens as the
+/// encoder made them and change the part tokens; image queries the reverse.
+#[test]
+fn cross_attention_directions_update_the_right_tokens() {
+    let dev = Device::flex();
+    for direction in [CrossDirection::PartQueries, CrossDirection::ImageQueries] {
+        let cfg = ModelConfig { block_pattern: vec![BlockKind::Cross], cross_direction: direction, ..small_cfg() };
+        let model = ArtModel::new(&cfg, &dev).expect("model");
+        let vs = views(&cfg, 1);
+        let encoded = model.encoder.forward(&vs, &cfg, &dev);
+        let parts = 2;
+        let slots = model.slots.val().narrow(0, 0, parts).reshape([1, parts * cfg.tokens_per_slot(), cfg.dim]);
+        let (image, part_tokens) = model.tokens(&vs, parts).expect("tokens");
+        let image_change = max_abs_diff(image, encoded);
+        let part_change = max_abs_diff(part_tokens, slots);
+        match direction {
+            CrossDirection::PartQueries => assert!(image_change == 0.0 && part_change > 1e-3, "{image_change} {part_change}"),
+            CrossDirection::ImageQueries => assert!(part_change == 0.0 && image_change > 1e-3, "{image_change} {part_change}"),
+        }
+    }
+}
+
+#[test]
+fn save_load_gives_identical_outputs_and_bad_files_fail() {
+    let dev = Device::flex();
+    let cfg = small_cfg();
+    let model = ArtModel::new(&cfg, &dev).expect("model");
+    let dir = tempfile::tempdir().expect("tmp");
+    let path = dir.path().join("w.safetensors");
+    checkpoint::save(&model, &path).expect("save");
+    let back = checkpoint::load(&path, Some(&cfg), &dev).expect("load");
+    let vs = views(&cfg, 1);
+    let (a, b) = (model.forward(&vs, 2).expect("f"), back.forward(&vs, 2).expect("f"));
+    assert_eq!(max_abs_diff(a.planes, b.planes), 0.0);
+    assert_eq!(max_abs_diff(a.dynamics, b.dynamics), 0.0);
+    // Another preset expected: a clear error.
+    let e = checkpoint::load(&path, Some(&ModelConfig::tiny()), &dev).expect_err("other preset");
+    assert!(e.to_string().contains("preset"), "{e}");
+    // A config that does not fit the tensors.
+    let other = dir.path().join("o.safetensors");
+    std::fs::copy(&path, &other).expect("copy");
+    let wrong = ModelConfig { dim: 48, heads: 2, ..cfg.clone() };
+    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&wrong).expect("json")).expect("write");
+    assert!(checkpoint::load(&other, None, &dev).is_err());
+    // A corrupt file.
+    std::fs::write(&other, b"not safetensors").expect("write");
+    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&cfg).expect("json")).expect("write");
+    assert!(checkpoint::load(&other, None, &dev).is_err());
+    // Missing part count / too many parts.
+    assert!(model.forward(&vs, cfg.slots + 1).is_err());
+}
