@@ -44,6 +44,18 @@ enum Command {
         #[arg(long, default_value_t = 32)]
         limit: usize,
     },
+    /// Print a model preset's parameter count and forward FLOPs per component.
+    ModelInfo {
+        /// paper, small or tiny.
+        #[arg(long, default_value = "tiny")]
+        preset: String,
+        /// Input views per state (for the FLOP count).
+        #[arg(long, default_value_t = 4)]
+        views: usize,
+        /// Parts (for the FLOP count).
+        #[arg(long, default_value_t = 4)]
+        parts: usize,
+    },
     /// Pose an object folder (one holding parts.json) at joint values and
     /// write each part's posed mesh (object frame, vertex order kept) as
     /// OUT/part_K.obj, plus the whole object as OUT/posed.obj.
@@ -117,6 +129,7 @@ fn main() -> Result<()> {
         }
         Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
         Command::Generate(args) => generate(args)?,
+        Command::ModelInfo { preset, views, parts } => model_info(&preset, views, parts)?,
         Command::Preview { dataset, out, tile, limit } => {
             let n = art_data::preview::write_contact_sheet(&dataset, &out, tile, limit)?;
             println!("wrote {} ({n} samples)", out.display());
@@ -176,9 +189,11 @@ fn generate(a: GenerateArgs) -> Result<()> {
     let categories = if a.category == "all" {
         Category::ARTICULATED.to_vec()
     } else {
-        vec![Category::from_name(&a.category).with_context(|| format!("--category: unknown category `{}`", a.category))?]
+        vec![Category::from_name(&a.category)
+            .with_context(|| format!("--category: unknown category `{}`", a.category))?]
     };
-    let split = Split::from_name(&a.split).with_context(|| format!("--split: expected train, val or test, got `{}`", a.split))?;
+    let split = Split::from_name(&a.split)
+        .with_context(|| format!("--split: expected train, val or test, got `{}`", a.split))?;
     if a.background.len() != 3 || a.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
         bail!("--background: expected R,G,B in [0, 1], got {:?}", a.background);
     }
@@ -194,7 +209,14 @@ fn generate(a: GenerateArgs) -> Result<()> {
         background: [a.background[0], a.background[1], a.background[2]],
         ..Default::default()
     };
-    let spec = DatasetSpec { categories, count: a.count, seed: a.seed, split, sequences: a.sequences, sample };
+    let spec = DatasetSpec {
+        categories,
+        count: a.count,
+        seed: a.seed,
+        split,
+        sequences: a.sequences,
+        sample,
+    };
     let total = art_data::dataset::jobs(&spec)?.len();
     if let Some(t) = a.threads {
         rayon_threads(t)?;
@@ -233,4 +255,34 @@ fn generate(a: GenerateArgs) -> Result<()> {
 
 fn rayon_threads(n: usize) -> Result<()> {
     rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")
+}
+
+fn model_info(preset: &str, views: usize, parts: usize) -> Result<()> {
+    let cfg = art_model::ModelConfig::preset(preset)
+        .with_context(|| format!("--preset: expected paper, small or tiny, got `{preset}`"))?;
+    let model = art_model::ArtModel::new(&cfg, &art_model::default_device())?;
+    println!("preset {preset}: {}² inputs, {}×{} patches, dim {}, {} heads, {} blocks, {} slots of {} tokens, planes {}×{}² ({} channels)",
+        cfg.image_size, cfg.patch_size, cfg.patch_size, cfg.dim, cfg.heads, cfg.blocks, cfg.slots, cfg.tokens_per_slot(), 6, cfg.plane_resolution(), cfg.plane_channels);
+    let report = model.parameter_report();
+    let total: usize = report.iter().map(|r| r.1).sum();
+    println!("parameters: {total}");
+    for (name, n) in &report {
+        println!("  {name:18} {n:>10}");
+    }
+    let f = art_model::flops::forward_flops(&cfg, views * cfg.states, parts);
+    println!(
+        "forward FLOPs ({views} views × {} states, {parts} parts): {:.3} GFLOP",
+        cfg.states,
+        f.total() / 1e9
+    );
+    for (name, v) in [
+        ("image encoder", f.image_encoder),
+        ("cross blocks", f.cross_blocks),
+        ("self blocks", f.self_blocks),
+        ("plane head", f.plane_head),
+        ("articulation head", f.articulation_head),
+    ] {
+        println!("  {name:18} {:>10.3} GFLOP", v / 1e9);
+    }
+    Ok(())
 }

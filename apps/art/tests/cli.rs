@@ -28,18 +28,31 @@ fn export_example_writes_every_format_and_pose_moves_parts() {
     let dir = tempfile::tempdir().expect("tmp");
     let ex = dir.path().join("example");
     ok(&["export-example", "-o", s(&ex)]);
-    for f in ["parts.json", "object.urdf", "object.glb", "meshes/part_0.obj", "meshes/part_1.obj", "meshes/part_2.obj"] {
+    for f in [
+        "parts.json",
+        "object.urdf",
+        "object.glb",
+        "meshes/part_0.obj",
+        "meshes/part_1.obj",
+        "meshes/part_2.obj",
+    ] {
         assert!(ex.join(f).is_file(), "{f}");
     }
     let urdf = std::fs::read_to_string(ex.join("object.urdf")).expect("urdf");
-    assert!(urdf.contains("<joint name=\"joint_1\" type=\"prismatic\">") && urdf.contains("<joint name=\"joint_2\" type=\"revolute\">"));
+    assert!(
+        urdf.contains("<joint name=\"joint_1\" type=\"prismatic\">")
+            && urdf.contains("<joint name=\"joint_2\" type=\"revolute\">")
+    );
 
     let posed = dir.path().join("posed");
     ok(&["pose", s(&ex), "--values", "0.2,1.0", "-o", s(&posed)]);
     let rest = std::fs::read_to_string(ex.join("meshes/part_1.obj")).expect("obj");
     let moved = std::fs::read_to_string(posed.join("part_1.obj")).expect("obj");
     assert_ne!(rest, moved);
-    assert_eq!(std::fs::read_to_string(ex.join("meshes/part_0.obj")).expect("obj"), std::fs::read_to_string(posed.join("part_0.obj")).expect("obj"));
+    assert_eq!(
+        std::fs::read_to_string(ex.join("meshes/part_0.obj")).expect("obj"),
+        std::fs::read_to_string(posed.join("part_0.obj")).expect("obj")
+    );
 }
 
 #[test]
@@ -55,7 +68,8 @@ fn bad_pose_arguments_fail_without_output() {
     let err = fails(&["pose", s(&dir.path().join("missing")), "--state", "0", "-o", s(&out)]);
     assert!(err.contains("parts.json"), "{err}");
     assert!(!out.exists());
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).expect("ls").flatten().map(|e| e.file_name()).collect();
+    let leftovers: Vec<_> =
+        std::fs::read_dir(dir.path()).expect("ls").flatten().map(|e| e.file_name()).collect();
     assert_eq!(leftovers.len(), 1, "{leftovers:?}");
 }
 
@@ -63,9 +77,37 @@ fn bad_pose_arguments_fail_without_output() {
 fn generate_and_preview_a_small_dataset() {
     let dir = tempfile::tempdir().expect("tmp");
     let data = dir.path().join("data");
-    let summary = ok(&["generate", "--category", "microwave", "--count", "2", "--views", "2", "--novel", "1", "--res", "32", "-o", s(&data)]);
+    let summary = ok(&[
+        "generate",
+        "--category",
+        "microwave",
+        "--count",
+        "2",
+        "--views",
+        "2",
+        "--novel",
+        "1",
+        "--res",
+        "32",
+        "-o",
+        s(&data),
+    ]);
     assert!(summary.contains("generated 2 samples"), "{summary}");
-    let again = ok(&["generate", "--category", "microwave", "--count", "2", "--views", "2", "--novel", "1", "--res", "32", "-o", s(&data)]);
+    let again = ok(&[
+        "generate",
+        "--category",
+        "microwave",
+        "--count",
+        "2",
+        "--views",
+        "2",
+        "--novel",
+        "1",
+        "--res",
+        "32",
+        "-o",
+        s(&data),
+    ]);
     assert!(again.contains("generated 0 samples (2 already there)"), "{again}");
     let sheet = dir.path().join("sheet.png");
     ok(&["preview", s(&data), "-o", s(&sheet)]);
@@ -80,5 +122,8 @@ fn generate_and_preview_a_small_dataset() {
 fn image_size(p: &Path) -> (u32, u32) {
     let bytes = std::fs::read(p).expect("png");
     // PNG IHDR: width and height are big-endian u32 at bytes 16..24.
-    (u32::from_be_bytes([bytes[16], bytes[17], bytes[18], bytes[19]]), u32::from_be_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]))
+    (
+        u32::from_be_bytes([bytes[16], bytes[17], bytes[18], bytes[19]]),
+        u32::from_be_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]),
+    )
 }

@@ -13,7 +13,11 @@ use std::time::Instant;
 
 fn main() {
     let presets: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let presets = if presets.is_empty() { vec!["tiny".into(), "small".into(), "paper".into()] } else { presets };
+    let presets = if presets.is_empty() {
+        vec!["tiny".into(), "small".into(), "paper".into()]
+    } else {
+        presets
+    };
     let dev = Device::flex();
     println!("preset  params     GFLOP   forward_s (median)  GFLOP/s");
     for name in presets {
@@ -28,7 +32,11 @@ fn main() {
             .flat_map(|t| {
                 (0..4).map(move |i| {
                     let a = 0.6 * i as f64 - 0.9;
-                    let cam = Camera::look_at(Intrinsics::from_fov(s as u32, s as u32, 0.7), Vec3::new(3.0 * a.sin(), -3.0 * a.cos(), 1.0), Vec3::zeros());
+                    let cam = Camera::look_at(
+                        Intrinsics::from_fov(s as u32, s as u32, 0.7),
+                        Vec3::new(3.0 * a.sin(), -3.0 * a.cos(), 1.0),
+                        Vec3::zeros(),
+                    );
                     View { rgb: vec![0.5; 3 * s * s], camera: cam, state: t }
                 })
             })
@@ -48,6 +56,10 @@ fn main() {
         times.sort_by(f64::total_cmp);
         let median = times[times.len() / 2];
         let gflop = forward_flops(&cfg, views.len(), parts).total() / 1e9;
-        println!("{name:7} {:>9} {gflop:>8.2} {median:>12.3}          {:>7.1}", model.num_params(), gflop / median);
+        println!(
+            "{name:7} {:>9} {gflop:>8.2} {median:>12.3}          {:>7.1}",
+            model.num_params(),
+            gflop / median
+        );
     }
 }

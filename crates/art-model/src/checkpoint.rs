@@ -23,9 +23,11 @@ fn err(path: &Path, message: impl Into<String>) -> ModelError {
 
 /// Writes `weights` (and its `.json` config) atomically.
 pub fn save(model: &ArtModel, weights: &Path) -> Result<(), ModelError> {
-    let json = serde_json::to_string_pretty(&model.config).map_err(|e| err(weights, e.to_string()))?;
+    let json =
+        serde_json::to_string_pretty(&model.config).map_err(|e| err(weights, e.to_string()))?;
     let tmp = weights.with_extension("safetensors.tmp");
-    let mut store = SafetensorsStore::from_file(&tmp).metadata(CONFIG_KEY, json.clone()).overwrite(true);
+    let mut store =
+        SafetensorsStore::from_file(&tmp).metadata(CONFIG_KEY, json.clone()).overwrite(true);
     model.save_into(&mut store).map_err(|e| err(weights, format!("writing weights: {e}")))?;
     std::fs::rename(&tmp, weights).map_err(|e| err(weights, e.to_string()))?;
     let cfg_path = config_path(weights);
@@ -37,27 +39,41 @@ pub fn save(model: &ArtModel, weights: &Path) -> Result<(), ModelError> {
 /// Reads the config beside `weights`.
 pub fn load_config(weights: &Path) -> Result<ModelConfig, ModelError> {
     let cfg_path = config_path(weights);
-    let text = std::fs::read_to_string(&cfg_path).map_err(|e| err(&cfg_path, format!("model config: {e}")))?;
-    let cfg: ModelConfig = serde_json::from_str(&text).map_err(|e| err(&cfg_path, format!("model config: {e}")))?;
+    let text = std::fs::read_to_string(&cfg_path)
+        .map_err(|e| err(&cfg_path, format!("model config: {e}")))?;
+    let cfg: ModelConfig =
+        serde_json::from_str(&text).map_err(|e| err(&cfg_path, format!("model config: {e}")))?;
     cfg.validate().map_err(|m| err(&cfg_path, m))?;
     Ok(cfg)
 }
 
 /// Loads a checkpoint. With `expected`, a checkpoint of another config is an
 /// error naming both presets.
-pub fn load(weights: &Path, expected: Option<&ModelConfig>, device: &Device) -> Result<ArtModel, ModelError> {
+pub fn load(
+    weights: &Path,
+    expected: Option<&ModelConfig>,
+    device: &Device,
+) -> Result<ArtModel, ModelError> {
     if !weights.is_file() {
         return Err(err(weights, "weights file does not exist"));
     }
     let cfg = load_config(weights)?;
     if let Some(e) = expected {
         if e != &cfg {
-            return Err(err(weights, format!("checkpoint is of preset `{}`, expected `{}` (configs differ)", cfg.preset, e.preset)));
+            return Err(err(
+                weights,
+                format!(
+                    "checkpoint is of preset `{}`, expected `{}` (configs differ)",
+                    cfg.preset, e.preset
+                ),
+            ));
         }
     }
     let mut model = ArtModel::new(&cfg, device)?;
     let mut store = SafetensorsStore::from_file(weights).validate(true).allow_partial(false);
-    let result = model.load_from(&mut store).map_err(|e| err(weights, format!("corrupt or incompatible weights: {e}")))?;
+    let result = model
+        .load_from(&mut store)
+        .map_err(|e| err(weights, format!("corrupt or incompatible weights: {e}")))?;
     if !result.errors.is_empty() || !result.missing.is_empty() {
         let first = result
             .errors
@@ -67,7 +83,12 @@ pub fn load(weights: &Path, expected: Option<&ModelConfig>, device: &Device) -> 
             .unwrap_or_default();
         return Err(err(
             weights,
-            format!("weights do not fit preset `{}` ({} errors, {} missing; first: {first})", cfg.preset, result.errors.len(), result.missing.len()),
+            format!(
+                "weights do not fit preset `{}` ({} errors, {} missing; first: {first})",
+                cfg.preset,
+                result.errors.len(),
+                result.missing.len()
+            ),
         ));
     }
     Ok(model)

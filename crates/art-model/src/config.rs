@@ -83,7 +83,12 @@ impl ModelConfig {
             dim: 256,
             heads: 16,
             blocks: 32,
-            block_pattern: vec![BlockKind::Cross, BlockKind::Cross, BlockKind::Cross, BlockKind::SelfAttention],
+            block_pattern: vec![
+                BlockKind::Cross,
+                BlockKind::Cross,
+                BlockKind::Cross,
+                BlockKind::SelfAttention,
+            ],
             cross_direction: CrossDirection::PartQueries,
             mlp_ratio: 4,
             slots: 8,
@@ -185,7 +190,10 @@ impl ModelConfig {
             return Err(format!("{name} must be positive"));
         }
         if self.image_size % self.patch_size != 0 {
-            return Err(format!("image_size {} is not a multiple of patch_size {}", self.image_size, self.patch_size));
+            return Err(format!(
+                "image_size {} is not a multiple of patch_size {}",
+                self.image_size, self.patch_size
+            ));
         }
         if self.dim % self.heads != 0 {
             return Err(format!("dim {} is not a multiple of heads {}", self.dim, self.heads));

@@ -15,7 +15,11 @@ pub struct Flops {
 
 impl Flops {
     pub fn total(&self) -> f64 {
-        self.image_encoder + self.cross_blocks + self.self_blocks + self.plane_head + self.articulation_head
+        self.image_encoder
+            + self.cross_blocks
+            + self.self_blocks
+            + self.plane_head
+            + self.articulation_head
     }
 }
 
@@ -26,13 +30,22 @@ pub fn forward_flops(cfg: &ModelConfig, views: usize, parts: usize) -> Flops {
     let np = (parts * cfg.tokens_per_slot()) as f64;
     let mlp = |n: f64| 2.0 * n * d * d * cfg.mlp_ratio as f64 * 2.0;
     // q from nq tokens, k/v from nk tokens, scores and weighted sum, output.
-    let attn = |nq: f64, nk: f64| 2.0 * nq * d * d * 2.0 + 2.0 * nk * d * d * 2.0 + 2.0 * nq * nk * d * 2.0;
-    let mut f = Flops { image_encoder: 2.0 * ni * (cfg.patch_features() as f64 * d + d * d), ..Default::default() };
+    let attn = |nq: f64, nk: f64| {
+        2.0 * nq * d * d * 2.0 + 2.0 * nk * d * d * 2.0 + 2.0 * nq * nk * d * 2.0
+    };
+    let mut f = Flops {
+        image_encoder: 2.0 * ni * (cfg.patch_features() as f64 * d + d * d),
+        ..Default::default()
+    };
     for i in 0..cfg.blocks {
         match (cfg.block_kind(i), cfg.cross_direction) {
             (BlockKind::SelfAttention, _) => f.self_blocks += attn(ni + np, ni + np) + mlp(ni + np),
-            (BlockKind::Cross, CrossDirection::PartQueries) => f.cross_blocks += attn(np, ni) + mlp(np),
-            (BlockKind::Cross, CrossDirection::ImageQueries) => f.cross_blocks += attn(ni, np) + mlp(ni),
+            (BlockKind::Cross, CrossDirection::PartQueries) => {
+                f.cross_blocks += attn(np, ni) + mlp(np)
+            }
+            (BlockKind::Cross, CrossDirection::ImageQueries) => {
+                f.cross_blocks += attn(ni, np) + mlp(ni)
+            }
         }
     }
     let u = cfg.plane_upsample as f64;

@@ -58,7 +58,7 @@ impl PlaneHead {
         let [p, _, _] = plane_tokens.dims();
         let (g, u, c) = (cfg.plane_grid, cfg.plane_upsample, cfg.plane_channels);
         let x = self.proj.forward(plane_tokens); // [P, 3g², 2·C·u·u]
-        // [P, pair, i, j, sign, C, di, dj] → [P, pair, sign, C, i, di, j, dj]
+                                                 // [P, pair, i, j, sign, C, di, dj] → [P, pair, sign, C, i, di, j, dj]
         let x = x.reshape([p * 3, g, g, 2, c, u, u]);
         let x = x.permute([0, 3, 4, 1, 5, 2, 6]);
         x.reshape([p, 6, c, g * u, g * u])

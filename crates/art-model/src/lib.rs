@@ -19,6 +19,11 @@ pub use config::{BlockKind, CrossDirection, ModelConfig};
 pub use model::{ArtModel, ModelOutput};
 pub use tokens::View;
 
+/// The default device: burn's `flex` CPU backend.
+pub fn default_device() -> burn::tensor::Device {
+    burn::tensor::Device::flex()
+}
+
 /// Errors of the model crate.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {

@@ -2,7 +2,9 @@
 //! transformer into the two heads (paper Sec. 3.2, Fig. 2).
 
 use crate::config::ModelConfig;
-use crate::heads::{remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, ArticulationHead, PlaneHead};
+use crate::heads::{
+    remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, ArticulationHead, PlaneHead,
+};
 use crate::tokens::{ImageEncoder, View};
 use crate::transformer::Block;
 use crate::ModelError;
@@ -55,8 +57,11 @@ impl ArtModel {
         config.validate().map_err(ModelError::Config)?;
         Ok(ArtModel {
             encoder: ImageEncoder::new(config, device),
-            slots: Initializer::Normal { mean: 0.0, std: 0.02 }.init([config.slots, config.tokens_per_slot(), config.dim], device),
-            blocks: (0..config.blocks).map(|i| Block::new(config, config.block_kind(i), device)).collect(),
+            slots: Initializer::Normal { mean: 0.0, std: 0.02 }
+                .init([config.slots, config.tokens_per_slot(), config.dim], device),
+            blocks: (0..config.blocks)
+                .map(|i| Block::new(config, config.block_kind(i), device))
+                .collect(),
             norm: LayerNormConfig::new(config.dim).init(device),
             plane_head: PlaneHead::new(config, device),
             articulation_head: ArticulationHead::new(config, device),
@@ -64,21 +69,51 @@ impl ArtModel {
         })
     }
 
+    /// Parameter counts by component: image encoder, part slots, cross
+    /// blocks, self blocks, final norm, plane head, articulation head.
+    pub fn parameter_report(&self) -> Vec<(&'static str, usize)> {
+        let by_kind = |k: crate::BlockKind| {
+            self.blocks.iter().filter(|b| b.kind == k).map(|b| b.num_params()).sum()
+        };
+        vec![
+            ("image encoder", self.encoder.num_params()),
+            ("part slots", self.slots.num_params()),
+            ("cross blocks", by_kind(crate::BlockKind::Cross)),
+            ("self blocks", by_kind(crate::BlockKind::SelfAttention)),
+            ("final norm", self.norm.num_params()),
+            ("plane head", self.plane_head.num_params()),
+            ("articulation head", self.articulation_head.num_params()),
+        ]
+    }
+
     /// Image tokens `[1, N, dim]` and part tokens `[1, P·(3g²+1), dim]` after
     /// the transformer (exposed for tests of the block directions).
-    pub fn tokens(&self, views: &[View], parts: usize) -> Result<(Tensor<3>, Tensor<3>), ModelError> {
+    pub fn tokens(
+        &self,
+        views: &[View],
+        parts: usize,
+    ) -> Result<(Tensor<3>, Tensor<3>), ModelError> {
         let cfg = &self.config;
         if views.is_empty() {
             return Err(ModelError::Input("at least one view is needed".into()));
         }
         if parts == 0 || parts > cfg.slots {
-            return Err(ModelError::Input(format!("part count {parts} is outside 1..={} (the model's slots)", cfg.slots)));
+            return Err(ModelError::Input(format!(
+                "part count {parts} is outside 1..={} (the model's slots)",
+                cfg.slots
+            )));
         }
         if let Some(v) = views.iter().find(|v| v.state >= cfg.states) {
-            return Err(ModelError::Input(format!("a view shows state {}, but the model predicts {} states", v.state, cfg.states)));
+            return Err(ModelError::Input(format!(
+                "a view shows state {}, but the model predicts {} states",
+                v.state, cfg.states
+            )));
         }
         let s = cfg.image_size;
-        if let Some(v) = views.iter().find(|v| v.rgb.len() != 3 * s * s || v.camera.intrinsics.width as usize != s) {
+        if let Some(v) = views
+            .iter()
+            .find(|v| v.rgb.len() != 3 * s * s || v.camera.intrinsics.width as usize != s)
+        {
             return Err(ModelError::Input(format!(
                 "views must be {s}×{s} RGB with matching intrinsics (got {} values, camera width {})",
                 v.rgb.len(),

@@ -60,7 +60,11 @@ pub fn patch_features(views: &[View], cfg: &ModelConfig) -> Vec<f32> {
                     for dy in 0..ps {
                         for dx in 0..ps {
                             let (x, y) = (px * ps + dx, py * ps + dy);
-                            let value = if c < 3 { view.rgb[(c * s + y) * s + x] * 2.0 - 1.0 } else { rays[((c - 3) * s + y) * s + x] };
+                            let value = if c < 3 {
+                                view.rgb[(c * s + y) * s + x] * 2.0 - 1.0
+                            } else {
+                                rays[((c - 3) * s + y) * s + x]
+                            };
                             out[base + (c * ps + dy) * ps + dx] = value;
                         }
                     }
@@ -85,7 +89,8 @@ impl ImageEncoder {
         ImageEncoder {
             fc1: LinearConfig::new(cfg.patch_features(), cfg.dim).init(device),
             fc2: LinearConfig::new(cfg.dim, cfg.dim).init(device),
-            stage_embedding: Initializer::Normal { mean: 0.0, std: 0.02 }.init([cfg.states, cfg.dim], device),
+            stage_embedding: Initializer::Normal { mean: 0.0, std: 0.02 }
+                .init([cfg.states, cfg.dim], device),
         }
     }
 
@@ -93,11 +98,16 @@ impl ImageEncoder {
     pub fn forward(&self, views: &[View], cfg: &ModelConfig, device: &Device) -> Tensor<3> {
         let p2 = cfg.patches_per_side() * cfg.patches_per_side();
         let n = views.len() * p2;
-        let feats = Tensor::<2>::from_data(TensorData::new(patch_features(views, cfg), [n, cfg.patch_features()]), device);
+        let feats = Tensor::<2>::from_data(
+            TensorData::new(patch_features(views, cfg), [n, cfg.patch_features()]),
+            device,
+        );
         let x = self.fc2.forward(gelu(self.fc1.forward(feats)));
         // One stage index per token.
-        let stage_ids: Vec<i64> = views.iter().flat_map(|v| std::iter::repeat_n(v.state as i64, p2)).collect();
-        let ids = Tensor::<1, burn::tensor::Int>::from_data(TensorData::new(stage_ids, [n]), device);
+        let stage_ids: Vec<i64> =
+            views.iter().flat_map(|v| std::iter::repeat_n(v.state as i64, p2)).collect();
+        let ids =
+            Tensor::<1, burn::tensor::Int>::from_data(TensorData::new(stage_ids, [n]), device);
         let e = self.stage_embedding.val().select(0, ids);
         (x + e).unsqueeze_dim(0)
     }
@@ -125,6 +135,10 @@ mod tests {
         }
         // m = v × o = (0.25·2, 0.25·2, 0)/|·| : hand-computed
         let n = (0.25f64 * 0.25 * 2.0 + 1.0).sqrt();
-        assert!((got(3) - 0.5 / n).abs() < 1e-6 && (got(4) - 0.5 / n).abs() < 1e-6 && got(5).abs() < 1e-6);
+        assert!(
+            (got(3) - 0.5 / n).abs() < 1e-6
+                && (got(4) - 0.5 / n).abs() < 1e-6
+                && got(5).abs() < 1e-6
+        );
     }
 }

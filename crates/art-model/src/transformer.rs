@@ -58,8 +58,10 @@ impl Attention {
         let y = if nq <= chunk {
             attend(q)
         } else {
-            let parts: Vec<Tensor<4>> =
-                (0..nq).step_by(chunk).map(|s| attend(q.clone().narrow(2, s, chunk.min(nq - s)))).collect();
+            let parts: Vec<Tensor<4>> = (0..nq)
+                .step_by(chunk)
+                .map(|s| attend(q.clone().narrow(2, s, chunk.min(nq - s))))
+                .collect();
             Tensor::cat(parts, 2)
         };
         self.out.forward(y.swap_dims(1, 2).reshape([b, nq, d]))
@@ -75,7 +77,10 @@ pub struct Mlp {
 
 impl Mlp {
     pub fn new(dim: usize, hidden: usize, device: &Device) -> Self {
-        Mlp { fc1: LinearConfig::new(dim, hidden).init(device), fc2: LinearConfig::new(hidden, dim).init(device) }
+        Mlp {
+            fc1: LinearConfig::new(dim, hidden).init(device),
+            fc2: LinearConfig::new(hidden, dim).init(device),
+        }
     }
 
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {

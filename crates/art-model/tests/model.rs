@@ -4,7 +4,9 @@
 use art_core::camera::{Camera, Intrinsics};
 use art_core::Vec3;
 use art_model::checkpoint;
-use art_model::heads::{remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, PlaneHead};
+use art_model::heads::{
+    remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, PlaneHead,
+};
 use art_model::{ArtModel, BlockKind, CrossDirection, ModelConfig, View};
 use burn::tensor::{Device, Distribution, Tensor};
 
@@ -14,8 +16,13 @@ fn views(cfg: &ModelConfig, v: usize) -> Vec<View> {
         .flat_map(|t| {
             (0..v).map(move |i| {
                 let a = 0.7 * i as f64 - 0.5;
-                let cam = Camera::look_at(Intrinsics::from_fov(s as u32, s as u32, 0.7), Vec3::new(3.0 * a.sin(), -3.0 * a.cos(), 1.0), Vec3::zeros());
-                let rgb = (0..3 * s * s).map(|k| ((k * 7 + i * 13 + t * 5) % 17) as f32 / 16.0).collect();
+                let cam = Camera::look_at(
+                    Intrinsics::from_fov(s as u32, s as u32, 0.7),
+                    Vec3::new(3.0 * a.sin(), -3.0 * a.cos(), 1.0),
+                    Vec3::zeros(),
+                );
+                let rgb =
+                    (0..3 * s * s).map(|k| ((k * 7 + i * 13 + t * 5) % 17) as f32 / 16.0).collect();
                 View { rgb, camera: cam, state: t }
             })
         })
@@ -23,7 +30,16 @@ fn views(cfg: &ModelConfig, v: usize) -> Vec<View> {
 }
 
 fn small_cfg() -> ModelConfig {
-    ModelConfig { blocks: 4, dim: 32, heads: 2, plane_grid: 2, plane_upsample: 2, plane_channels: 4, image_size: 16, ..ModelConfig::tiny() }
+    ModelConfig {
+        blocks: 4,
+        dim: 32,
+        heads: 2,
+        plane_grid: 2,
+        plane_upsample: 2,
+        plane_channels: 4,
+        image_size: 16,
+        ..ModelConfig::tiny()
+    }
 }
 
 fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
@@ -58,7 +74,8 @@ fn paper_preset_sizes_and_head_shapes() {
     assert_eq!((0..cfg.blocks).filter(|&i| cfg.block_kind(i) == BlockKind::Cross).count(), 24);
     let dev = Device::flex();
     let head = PlaneHead::new(&cfg, &dev);
-    let tokens = Tensor::<3>::random([1, 3 * 24 * 24, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
+    let tokens =
+        Tensor::<3>::random([1, 3 * 24 * 24, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
     assert_eq!(head.forward(tokens, &cfg).dims(), [1, 6, 32, 192, 192]);
 }
 
@@ -77,7 +94,10 @@ fn plane_head_puts_each_token_in_its_cell() {
     let k = g * g + g;
     let mut data = vec![0.0f32; n * cfg.dim];
     data[k * cfg.dim] = 5.0;
-    let poked = head.forward(Tensor::<3>::from_data(burn::tensor::TensorData::new(data, [1, n, cfg.dim]), &dev), &cfg);
+    let poked = head.forward(
+        Tensor::<3>::from_data(burn::tensor::TensorData::new(data, [1, n, cfg.dim]), &dev),
+        &cfg,
+    );
     let diff = (poked - base).abs().sum_dim(2).into_data().try_to_vec::<f32>().expect("data");
     let u = cfg.plane_upsample;
     let r = cfg.plane_resolution();
@@ -118,18 +138,30 @@ fn remaps_stay_in_their_ranges() {
 fn cross_attention_directions_update_the_right_tokens() {
     let dev = Device::flex();
     for direction in [CrossDirection::PartQueries, CrossDirection::ImageQueries] {
-        let cfg = ModelConfig { block_pattern: vec![BlockKind::Cross], cross_direction: direction, ..small_cfg() };
+        let cfg = ModelConfig {
+            block_pattern: vec![BlockKind::Cross],
+            cross_direction: direction,
+            ..small_cfg()
+        };
         let model = ArtModel::new(&cfg, &dev).expect("model");
         let vs = views(&cfg, 1);
         let encoded = model.encoder.forward(&vs, &cfg, &dev);
         let parts = 2;
-        let slots = model.slots.val().narrow(0, 0, parts).reshape([1, parts * cfg.tokens_per_slot(), cfg.dim]);
+        let slots = model.slots.val().narrow(0, 0, parts).reshape([
+            1,
+            parts * cfg.tokens_per_slot(),
+            cfg.dim,
+        ]);
         let (image, part_tokens) = model.tokens(&vs, parts).expect("tokens");
         let image_change = max_abs_diff(image, encoded);
         let part_change = max_abs_diff(part_tokens, slots);
         match direction {
-            CrossDirection::PartQueries => assert!(image_change == 0.0 && part_change > 1e-3, "{image_change} {part_change}"),
-            CrossDirection::ImageQueries => assert!(part_change == 0.0 && image_change > 1e-3, "{image_change} {part_change}"),
+            CrossDirection::PartQueries => {
+                assert!(image_change == 0.0 && part_change > 1e-3, "{image_change} {part_change}")
+            }
+            CrossDirection::ImageQueries => {
+                assert!(part_change == 0.0 && image_change > 1e-3, "{image_change} {part_change}")
+            }
         }
     }
 }
@@ -154,11 +186,13 @@ fn save_load_gives_identical_outputs_and_bad_files_fail() {
     let other = dir.path().join("o.safetensors");
     std::fs::copy(&path, &other).expect("copy");
     let wrong = ModelConfig { dim: 48, heads: 2, ..cfg.clone() };
-    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&wrong).expect("json")).expect("write");
+    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&wrong).expect("json"))
+        .expect("write");
     assert!(checkpoint::load(&other, None, &dev).is_err());
     // A corrupt file.
     std::fs::write(&other, b"not safetensors").expect("write");
-    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&cfg).expect("json")).expect("write");
+    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&cfg).expect("json"))
+        .expect("write");
     assert!(checkpoint::load(&other, None, &dev).is_err());
     // Missing part count / too many parts.
     assert!(model.forward(&vs, cfg.slots + 1).is_err());
