@@ -249,10 +249,13 @@ fn parts_json_static_rules_are_enforced() {
         d["parts"][1]["values"] = json!([0.0, 0.0]);
     });
     let obj = parts_json::read_parts_json(&p, false).expect("static part reads");
-    assert!(art_core::conventions::convention_violations(&obj).iter().any(|v| v.contains("only part 0")));
+    assert!(art_core::conventions::convention_violations(&obj)
+        .iter()
+        .any(|v| v.contains("only part 0")));
     // ...and a static part cannot move.
     let (_d, p) = parts_dir(|d| d["parts"][1]["motion"] = json!("static"));
-    let (field, msg) = field_error(parts_json::read_parts_json(&p, false).expect_err("moving static part"));
+    let (field, msg) =
+        field_error(parts_json::read_parts_json(&p, false).expect_err("moving static part"));
     assert_eq!(field, "parts[1].values");
     assert!(msg.contains("static"), "{msg}");
     let (_d, p) = parts_dir(|d| d["parts"][0]["motion"] = json!("revolute"));
@@ -390,7 +393,10 @@ fn object_folder_has_every_file_and_fails_without_leftovers() {
 
 #[test]
 fn obj_round_trip_keeps_vertex_order_that_is_not_first_use_order() {
-    let mut m = art_core::TriMesh::cuboid(&art_core::Aabb { center: art_core::Vec3::zeros(), size: art_core::Vec3::repeat(1.0) }, [0.5; 3]);
+    let mut m = art_core::TriMesh::cuboid(
+        &art_core::Aabb { center: art_core::Vec3::zeros(), size: art_core::Vec3::repeat(1.0) },
+        [0.5; 3],
+    );
     m.triangles.reverse();
     for t in &mut m.triangles {
         t.reverse();

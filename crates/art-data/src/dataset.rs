@@ -86,7 +86,11 @@ pub fn jobs(spec: &DatasetSpec) -> Result<Vec<Job>, DataError> {
     for &category in &spec.categories {
         for i in 0..spec.count {
             for sequence in 0..spec.sequences {
-                out.push(Job { category, object_seed: spec.split.base() + spec.seed + i, sequence });
+                out.push(Job {
+                    category,
+                    object_seed: spec.split.base() + spec.seed + i,
+                    sequence,
+                });
             }
         }
     }
@@ -102,7 +106,11 @@ pub enum Outcome {
 
 /// Generates every sample of `spec` under `out`, calling `progress` after
 /// each one. Returns the outcomes in job order.
-pub fn generate(spec: &DatasetSpec, out: &Path, progress: &(dyn Fn(&Job, &Outcome) + Sync)) -> Result<Vec<(Job, Outcome)>, DataError> {
+pub fn generate(
+    spec: &DatasetSpec,
+    out: &Path,
+    progress: &(dyn Fn(&Job, &Outcome) + Sync),
+) -> Result<Vec<(Job, Outcome)>, DataError> {
     std::fs::create_dir_all(out).map_err(|e| art_core::Error::io(out, e))?;
     let jobs = jobs(spec)?;
     jobs.into_par_iter()

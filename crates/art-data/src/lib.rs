@@ -15,5 +15,5 @@ pub mod trajectory;
 
 pub use categories::{build_object, Category, ObjectSpec};
 pub mod dataset;
-pub mod sample;
 pub mod preview;
+pub mod sample;

@@ -27,13 +27,18 @@ pub fn part_color(k: u8) -> [u8; 3] {
 }
 
 fn load_rgb(path: &Path, tile: u32) -> Result<RgbImage, Error> {
-    let img = image::open(path).map_err(|source| Error::Image { path: path.to_path_buf(), source })?;
+    let img =
+        image::open(path).map_err(|source| Error::Image { path: path.to_path_buf(), source })?;
     Ok(image::imageops::resize(&img.to_rgb8(), tile, tile, image::imageops::FilterType::Triangle))
 }
 
 fn load_partmask(path: &Path, tile: u32) -> Result<RgbImage, Error> {
-    let img = image::open(path).map_err(|source| Error::Image { path: path.to_path_buf(), source })?.to_luma8();
-    let colored = RgbImage::from_fn(img.width(), img.height(), |x, y| Rgb(part_color(img.get_pixel(x, y)[0])));
+    let img = image::open(path)
+        .map_err(|source| Error::Image { path: path.to_path_buf(), source })?
+        .to_luma8();
+    let colored = RgbImage::from_fn(img.width(), img.height(), |x, y| {
+        Rgb(part_color(img.get_pixel(x, y)[0]))
+    });
     Ok(image::imageops::resize(&colored, tile, tile, image::imageops::FilterType::Nearest))
 }
 
@@ -56,10 +61,19 @@ pub fn contact_sheet(samples: &[&Path], tile: u32) -> Result<RgbImage, Error> {
     }
     let cols = rows.iter().map(Vec::len).max().unwrap_or(0) as u32;
     let gap = 2;
-    let mut sheet = RgbImage::from_pixel((cols * (tile + gap)).max(1), (rows.len() as u32 * (tile + gap)).max(1), Rgb([40, 40, 40]));
+    let mut sheet = RgbImage::from_pixel(
+        (cols * (tile + gap)).max(1),
+        (rows.len() as u32 * (tile + gap)).max(1),
+        Rgb([40, 40, 40]),
+    );
     for (r, row) in rows.iter().enumerate() {
         for (c, img) in row.iter().enumerate() {
-            image::imageops::replace(&mut sheet, img, (c as u32 * (tile + gap)) as i64, (r as u32 * (tile + gap)) as i64);
+            image::imageops::replace(
+                &mut sheet,
+                img,
+                (c as u32 * (tile + gap)) as i64,
+                (r as u32 * (tile + gap)) as i64,
+            );
         }
     }
     Ok(sheet)
@@ -67,7 +81,12 @@ pub fn contact_sheet(samples: &[&Path], tile: u32) -> Result<RgbImage, Error> {
 
 /// Writes the sheet of every sample folder directly under `dataset` (sorted
 /// by name) to `out` as PNG.
-pub fn write_contact_sheet(dataset: &Path, out: &Path, tile: u32, limit: usize) -> Result<usize, Error> {
+pub fn write_contact_sheet(
+    dataset: &Path,
+    out: &Path,
+    tile: u32,
+    limit: usize,
+) -> Result<usize, Error> {
     let mut dirs: Vec<_> = std::fs::read_dir(dataset)
         .map_err(|e| Error::io(dataset, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -50,7 +50,16 @@ pub struct SampleSettings {
 
 impl Default for SampleSettings {
     fn default() -> Self {
-        SampleSettings { views: 4, states: 2, novel: 8, res: 128, sup_res: 256, cameras: CameraRanges::default(), background: [1.0; 3], radius: 1.0 }
+        SampleSettings {
+            views: 4,
+            states: 2,
+            novel: 8,
+            res: 128,
+            sup_res: 256,
+            cameras: CameraRanges::default(),
+            background: [1.0; 3],
+            radius: 1.0,
+        }
     }
 }
 
@@ -72,7 +81,9 @@ pub fn mix(a: u64, b: u64) -> u64 {
 }
 
 fn category_id(c: Category) -> u64 {
-    c.name().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3))
+    c.name()
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3))
 }
 
 /// The object of `(category, object_seed)`: the same whatever the sequence.
@@ -91,21 +102,33 @@ pub struct Sequence {
 }
 
 /// Draws sequence `sequence` of an object.
-pub fn sequence_for(category: Category, object_seed: u64, sequence: u64, s: &SampleSettings) -> Sequence {
+pub fn sequence_for(
+    category: Category,
+    object_seed: u64,
+    sequence: u64,
+    s: &SampleSettings,
+) -> Sequence {
     let spec = object_for(category, object_seed, s.radius);
-    let mut rng = ChaCha8Rng::seed_from_u64(mix(mix(category_id(category), object_seed), sequence + 1));
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(mix(mix(category_id(category), object_seed), sequence + 1));
     let values = draw_states(&spec, s.states, &mut rng);
     let mut object = spec.object;
     for (p, v) in object.parts.iter_mut().zip(values) {
         p.values = v;
     }
-    let cameras = (0..s.states).map(|_| input_cameras(&mut rng, s.views, s.res, &s.cameras, s.radius)).collect();
+    let cameras = (0..s.states)
+        .map(|_| input_cameras(&mut rng, s.views, s.res, &s.cameras, s.radius))
+        .collect();
     let novel = novel_cameras(s.novel, s.res, &s.cameras, s.radius);
     Sequence { object, cameras, novel }
 }
 
 /// The instances of `object` posed at state `t` (only part `only`, if given).
-pub fn posed_instances(object: &ArticulatedObject, t: usize, only: Option<usize>) -> Vec<MeshInstance<'_>> {
+pub fn posed_instances(
+    object: &ArticulatedObject,
+    t: usize,
+    only: Option<usize>,
+) -> Vec<MeshInstance<'_>> {
     object
         .parts
         .iter()
@@ -124,9 +147,15 @@ struct Writer<'a> {
 }
 
 impl Writer<'_> {
-    fn png(&mut self, rel: &str, what: &str, encode: impl FnOnce() -> Result<Vec<u8>, art_raster::EncodeError>) -> Result<(), DataError> {
+    fn png(
+        &mut self,
+        rel: &str,
+        what: &str,
+        encode: impl FnOnce() -> Result<Vec<u8>, art_raster::EncodeError>,
+    ) -> Result<(), DataError> {
         let t = Instant::now();
-        let bytes = encode().map_err(|source| DataError::Encode { what: format!("{what} {rel}"), source })?;
+        let bytes = encode()
+            .map_err(|source| DataError::Encode { what: format!("{what} {rel}"), source })?;
         self.stats.encode_s += t.elapsed().as_secs_f64();
         let path = self.dir.join(rel);
         std::fs::write(&path, bytes).map_err(|e| art_core::Error::io(&path, e))?;
@@ -134,7 +163,13 @@ impl Writer<'_> {
         Ok(())
     }
 
-    fn render(&mut self, renderer: &mut Renderer, inst: &[MeshInstance], cam: &Camera, settings: &RenderSettings) -> Render {
+    fn render(
+        &mut self,
+        renderer: &mut Renderer,
+        inst: &[MeshInstance],
+        cam: &Camera,
+        settings: &RenderSettings,
+    ) -> Render {
         let t = Instant::now();
         let r = renderer.render(inst, cam, settings);
         self.stats.render_s += t.elapsed().as_secs_f64();
@@ -143,10 +178,19 @@ impl Writer<'_> {
 }
 
 fn frame_entry(cam: &Camera, file_path: String) -> FrameEntry {
-    FrameEntry { file_path, transform_matrix: matrix_from_rigid(&cam.world_from_camera), ..Default::default() }
+    FrameEntry {
+        file_path,
+        transform_matrix: matrix_from_rigid(&cam.world_from_camera),
+        ..Default::default()
+    }
 }
 
-fn intrinsics_file(cam: &Camera, part_count: Option<usize>, background: [f32; 3], frames: Vec<FrameEntry>) -> TransformsFile {
+fn intrinsics_file(
+    cam: &Camera,
+    part_count: Option<usize>,
+    background: [f32; 3],
+    frames: Vec<FrameEntry>,
+) -> TransformsFile {
     let k = cam.intrinsics;
     TransformsFile {
         fl_x: Some(k.fl_x),
@@ -171,7 +215,12 @@ fn mkdirs(root: &Path, dirs: &[&str]) -> Result<(), DataError> {
 }
 
 /// Renders and writes one sample folder at `out` (atomically).
-pub fn write_sample(seq: &Sequence, s: &SampleSettings, robot_name: &str, out: &Path) -> Result<SampleStats, DataError> {
+pub fn write_sample(
+    seq: &Sequence,
+    s: &SampleSettings,
+    robot_name: &str,
+    out: &Path,
+) -> Result<SampleStats, DataError> {
     let start = Instant::now();
     let atomic = AtomicDir::create(out)?;
     let root_buf = atomic.path().to_path_buf();
@@ -192,7 +241,10 @@ pub fn write_sample(seq: &Sequence, s: &SampleSettings, robot_name: &str, out: &
             w.png(&format!("depth/{name}.png"), "depth", || r.depth_png())?;
             w.png(&format!("partmasks/{name}.png"), "part index", || r.part_png())?;
             let scale = s.sup_res as f64 / s.res as f64;
-            let sup_cam = Camera { intrinsics: cam.intrinsics.cropped_resized(0.0, 0.0, scale, s.sup_res, s.sup_res), ..*cam };
+            let sup_cam = Camera {
+                intrinsics: cam.intrinsics.cropped_resized(0.0, 0.0, scale, s.sup_res, s.sup_res),
+                ..*cam
+            };
             let mut part_paths = vec![];
             for k in 0..obj.parts.len() {
                 let one = posed_instances(obj, t, Some(k));
@@ -210,8 +262,15 @@ pub fn write_sample(seq: &Sequence, s: &SampleSettings, robot_name: &str, out: &
             frames.push(f);
         }
     }
-    let first = seq.cameras.first().and_then(|c| c.first()).ok_or_else(|| DataError::Invalid("a sample needs at least one view".into()))?;
-    write_transforms(&intrinsics_file(first, Some(obj.parts.len()), s.background, frames), &root.join("transforms.json"))?;
+    let first = seq
+        .cameras
+        .first()
+        .and_then(|c| c.first())
+        .ok_or_else(|| DataError::Invalid("a sample needs at least one view".into()))?;
+    write_transforms(
+        &intrinsics_file(first, Some(obj.parts.len()), s.background, frames),
+        &root.join("transforms.json"),
+    )?;
 
     let mut novel_frames = vec![];
     for t in 0..s.states {
@@ -226,7 +285,10 @@ pub fn write_sample(seq: &Sequence, s: &SampleSettings, robot_name: &str, out: &
         }
     }
     if let Some(cam) = seq.novel.first() {
-        write_transforms(&intrinsics_file(cam, Some(obj.parts.len()), s.background, novel_frames), &root.join("novel/transforms.json"))?;
+        write_transforms(
+            &intrinsics_file(cam, Some(obj.parts.len()), s.background, novel_frames),
+            &root.join("novel/transforms.json"),
+        )?;
     }
     write_object_files(obj, &root.join("gt"), robot_name)?;
     atomic.commit()?;

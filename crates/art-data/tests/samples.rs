@@ -16,7 +16,14 @@ fn small_spec(categories: Vec<Category>) -> DatasetSpec {
         seed: 3,
         split: Split::Train,
         sequences: 1,
-        sample: SampleSettings { views: 2, states: 2, novel: 2, res: 32, sup_res: 64, ..Default::default() },
+        sample: SampleSettings {
+            views: 2,
+            states: 2,
+            novel: 2,
+            res: 32,
+            sup_res: 64,
+            ..Default::default()
+        },
     }
 }
 

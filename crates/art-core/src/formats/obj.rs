@@ -85,14 +85,20 @@ fn write_texture_png(tex: &Texture, path: &Path) -> Result<()> {
 /// is taken.
 pub fn read_obj(path: &Path) -> Result<TriMesh> {
     if !path.is_file() {
-        return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file does not exist")));
+        return Err(Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file does not exist"),
+        ));
     }
     let load = |single_index: bool| {
         let opts = tobj::LoadOptions { single_index, triangulate: true, ..Default::default() };
-        tobj::load_obj(path, &opts).map_err(|e| Error::Obj { path: path.to_path_buf(), message: e.to_string() })
+        tobj::load_obj(path, &opts)
+            .map_err(|e| Error::Obj { path: path.to_path_buf(), message: e.to_string() })
     };
     let (mut models, mut materials) = load(false)?;
-    let shared_indices = models.iter().all(|m| m.mesh.texcoord_indices.is_empty() || m.mesh.texcoord_indices == m.mesh.indices);
+    let shared_indices = models
+        .iter()
+        .all(|m| m.mesh.texcoord_indices.is_empty() || m.mesh.texcoord_indices == m.mesh.indices);
     if !shared_indices {
         (models, materials) = load(true)?;
     }
@@ -104,9 +110,13 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
         let mm = &m.mesh;
         let offset = mesh.positions.len() as u32;
         let n = mm.positions.len() / 3;
-        mesh.positions.extend((0..n).map(|i| [mm.positions[3 * i], mm.positions[3 * i + 1], mm.positions[3 * i + 2]]));
+        mesh.positions.extend(
+            (0..n).map(|i| [mm.positions[3 * i], mm.positions[3 * i + 1], mm.positions[3 * i + 2]]),
+        );
         if mm.vertex_color.len() == 3 * n {
-            colors.extend((0..n).map(|i| [mm.vertex_color[3 * i], mm.vertex_color[3 * i + 1], mm.vertex_color[3 * i + 2]]));
+            colors.extend((0..n).map(|i| {
+                [mm.vertex_color[3 * i], mm.vertex_color[3 * i + 1], mm.vertex_color[3 * i + 2]]
+            }));
         }
         if mm.texcoords.len() == 2 * n {
             uvs.extend((0..n).map(|i| [mm.texcoords[2 * i], mm.texcoords[2 * i + 1]]));
