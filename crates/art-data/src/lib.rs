@@ -17,3 +17,4 @@ pub use categories::{build_object, Category, ObjectSpec};
 pub mod dataset;
 pub mod preview;
 pub mod sample;
+pub mod preprocess;
