@@ -9,6 +9,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod dino;
 pub mod flops;
 pub mod heads;
 pub mod model;
