@@ -44,6 +44,41 @@ enum Command {
         #[arg(long, default_value_t = 32)]
         limit: usize,
     },
+    /// Reconstruct an articulated object from a capture folder: parts.json,
+    /// object.urdf, meshes/, object.glb, field.safetensors, timings.json.
+    Reconstruct {
+        /// Capture folder (transforms.json, images/, optional masks/).
+        capture: PathBuf,
+        /// Number of parts with the base, or `auto` (default: the capture's part_count, else auto).
+        #[arg(long)]
+        parts: Option<String>,
+        /// Weights folder (model.safetensors + decoder.safetensors, as `art train`
+        /// writes in RUN/checkpoint). Default: the bundled weights/tiny.
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Marching-cubes cells along each part box's longest side.
+        #[arg(long, default_value_t = 96)]
+        mesh_res: usize,
+        /// Print the seconds per stage.
+        #[arg(long)]
+        timings: bool,
+        /// Output folder (written atomically).
+        #[arg(short, long)]
+        out: PathBuf,
+    },
+    /// Train ART on a generated dataset (or continue a run with --resume).
+    Train(TrainArgs),
+    /// Score a reconstruction against a dataset sample with the paper's
+    /// metrics (FORMATS.md, "Metrics"); prints them and writes --json.
+    Eval {
+        /// Reconstruction folder (parts.json, meshes/, optional timings.json).
+        pred: PathBuf,
+        /// Dataset sample folder (gt/, novel/).
+        sample: PathBuf,
+        /// Write the metrics here (JSON, atomically).
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Print a model preset's parameter count and forward FLOPs per component.
     ModelInfo {
         /// paper, small or tiny.
@@ -72,6 +107,48 @@ enum Command {
         #[arg(short, long)]
         out: PathBuf,
     },
+}
+
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    /// Model preset: tiny, small or paper.
+    #[arg(long, default_value = "tiny")]
+    preset: String,
+    /// Dataset folder (sample folders from `art generate`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Total optimisation steps.
+    #[arg(long, default_value_t = 1000)]
+    steps: usize,
+    /// pretrain (static objects: rendering + box losses) or articulated (all losses).
+    #[arg(long, default_value = "articulated")]
+    stage: String,
+    /// Start from these model weights (e.g. a pre-training checkpoint's model.safetensors).
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Objects per step.
+    #[arg(long, default_value_t = 2)]
+    batch: usize,
+    /// Random rays per state and object.
+    #[arg(long, default_value_t = 512)]
+    rays: usize,
+    /// Peak learning rate.
+    #[arg(long, default_value_t = 4e-4)]
+    lr: f64,
+    /// Checkpoint every this many steps.
+    #[arg(long, default_value_t = 100)]
+    checkpoint_every: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// cpu (burn's flex backend). GPU (wgpu) is not built in yet.
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// Run folder: checkpoint/, metrics.jsonl, train.json.
+    #[arg(short, long)]
+    out: PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -129,6 +206,23 @@ fn main() -> Result<()> {
         }
         Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
         Command::Generate(args) => generate(args)?,
+        Command::Train(args) => train(args)?,
+        Command::Reconstruct { capture, parts, weights, mesh_res, timings, out } => {
+            reconstruct(capture, parts, weights, mesh_res, timings, out)?
+        }
+        Command::Eval { pred, sample, json } => {
+            let device = art_model::default_device();
+            let lpips = art_lpips_model(&device)?;
+            let opts = art_eval::EvalOptions {
+                lpips: Some(art_eval::lpips_hook(lpips, device)),
+                ..Default::default()
+            };
+            let m = art_eval::evaluate(&pred, &sample, &opts)?;
+            println!("{}", serde_json::to_string_pretty(&m)?);
+            if let Some(j) = json {
+                art_eval::write_metrics_json(&m, &j)?;
+            }
+        }
         Command::ModelInfo { preset, views, parts } => model_info(&preset, views, parts)?,
         Command::Preview { dataset, out, tile, limit } => {
             let n = art_data::preview::write_contact_sheet(&dataset, &out, tile, limit)?;
@@ -283,6 +377,95 @@ fn model_info(preset: &str, views: usize, parts: usize) -> Result<()> {
         ("articulation head", f.articulation_head),
     ] {
         println!("  {name:18} {:>10.3} GFLOP", v / 1e9);
+    }
+    Ok(())
+}
+
+fn train(a: TrainArgs) -> Result<()> {
+    use art_train::train::{Stage, TrainConfig, Trainer};
+    if a.device != "cpu" {
+        bail!("--device {}: only `cpu` is built in (the wgpu backend is not wired yet)", a.device);
+    }
+    let model = art_model::ModelConfig::preset(&a.preset)
+        .with_context(|| format!("--preset: expected paper, small or tiny, got `{}`", a.preset))?;
+    let stage = match a.stage.as_str() {
+        "pretrain" => Stage::Pretrain,
+        "articulated" => Stage::Articulated,
+        other => bail!("--stage: expected pretrain or articulated, got `{other}`"),
+    };
+    let mut cfg = TrainConfig::new(model, stage, a.steps);
+    cfg.batch = a.batch.max(1);
+    cfg.rays_per_state = a.rays.max(1);
+    cfg.lr = a.lr;
+    cfg.seed = a.seed;
+    cfg.checkpoint_every = a.checkpoint_every.max(1);
+    let device = burn::tensor::Device::flex().autodiff();
+    let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;
+    let bar = indicatif::ProgressBar::new(a.steps as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "[{elapsed_precise}] {bar:30} {pos}/{len} steps {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_position(trainer.step as u64);
+    trainer.run(&mut |m| {
+        bar.set_position(m.step as u64 + 1);
+        bar.set_message(format!(
+            "loss {:.4} psnr {:.1} dB art-err {:.3} {:.2} s/step",
+            m.loss, m.psnr, m.articulation_error, m.seconds
+        ));
+    })?;
+    bar.finish();
+    println!(
+        "trained {} steps; checkpoint in {}",
+        trainer.step,
+        a.out.join("checkpoint").display()
+    );
+    Ok(())
+}
+
+fn art_lpips_model(device: &burn::tensor::Device) -> Result<art_lpips::Lpips> {
+    art_lpips::Lpips::load_default(device).context("loading the bundled LPIPS weights")
+}
+
+/// The bundled default weights (trained here; see docs/training.md).
+fn default_weights() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../weights/tiny")
+}
+
+fn reconstruct(
+    capture: PathBuf,
+    parts: Option<String>,
+    weights: Option<PathBuf>,
+    mesh_res: usize,
+    show: bool,
+    out: PathBuf,
+) -> Result<()> {
+    use art_recon::{load_weights, reconstruct, write_reconstruction, PartCount, ReconOptions};
+    let started = std::time::Instant::now();
+    let parts = match parts.as_deref() {
+        None => PartCount::FromCapture,
+        Some("auto") => PartCount::Auto,
+        Some(n) => PartCount::Fixed(
+            n.parse()
+                .with_context(|| format!("--parts: expected a number or `auto`, got `{n}`"))?,
+        ),
+    };
+    let weights_dir = weights.unwrap_or_else(default_weights);
+    let w = load_weights(&weights_dir, &art_model::default_device())?;
+    let opts = ReconOptions { parts, mesh_res: mesh_res.max(4), ..Default::default() };
+    let rec = reconstruct(&capture, &w, &opts)?;
+    for warning in &rec.warnings {
+        eprintln!("warning: {warning}");
+    }
+    let t = write_reconstruction(&rec, &w, &out, started)?;
+    println!("wrote {} ({} parts) in {:.2} s", out.display(), rec.object.parts.len(), t.total);
+    if show {
+        println!(
+            "read {:.3} s, preprocess {:.3} s, forward {:.3} s, meshing {:.3} s, export {:.3} s",
+            t.read, t.preprocess, t.forward, t.mesh, t.export
+        );
     }
     Ok(())
 }

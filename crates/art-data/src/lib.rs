@@ -15,6 +15,6 @@ pub mod trajectory;
 
 pub use categories::{build_object, Category, ObjectSpec};
 pub mod dataset;
+pub mod preprocess;
 pub mod preview;
 pub mod sample;
-pub mod preprocess;

@@ -79,7 +79,12 @@ pub fn crop_window(mask: &[f32], width: usize, height: usize) -> (f64, f64, f64)
 /// pixel averages a grid of bilinear taps over its footprint in the source
 /// (an area filter when shrinking, bilinear when enlarging); outside the
 /// image is background.
-pub fn prepare_view(img: &FrameImage, camera: &Camera, background: [f32; 3], size: usize) -> PreparedView {
+pub fn prepare_view(
+    img: &FrameImage,
+    camera: &Camera,
+    background: [f32; 3],
+    size: usize,
+) -> PreparedView {
     let (w, h) = (img.width as usize, img.height as usize);
     let (mask, _) = frame_mask(img, background);
     let (x0, y0, side) = crop_window(&mask, w, h);
@@ -143,7 +148,12 @@ pub fn prepare_view(img: &FrameImage, camera: &Camera, background: [f32; 3], siz
         }
     }
     let intrinsics = camera.intrinsics.cropped_resized(x0, y0, scale, size as u32, size as u32);
-    PreparedView { rgb, mask: out_mask, camera: Camera { intrinsics, ..*camera }, crop: (x0, y0, side) }
+    PreparedView {
+        rgb,
+        mask: out_mask,
+        camera: Camera { intrinsics, ..*camera },
+        crop: (x0, y0, side),
+    }
 }
 
 #[cfg(test)]
@@ -172,7 +182,11 @@ mod tests {
     #[test]
     fn crop_keeps_the_foreground_and_intrinsics_follow() {
         let img = disc_image(200, 100, 150.0, 40.0, 20.0);
-        let cam = Camera::look_at(Intrinsics::from_fov(200, 100, 0.8), Vec3::new(0.0, -3.0, 0.5), Vec3::zeros());
+        let cam = Camera::look_at(
+            Intrinsics::from_fov(200, 100, 0.8),
+            Vec3::new(0.0, -3.0, 0.5),
+            Vec3::zeros(),
+        );
         let p = prepare_view(&img, &cam, [1.0; 3], 32);
         let (x0, y0, side) = p.crop;
         assert!(x0 <= 130.0 && y0 <= 20.0 && x0 + side >= 170.0 && y0 + side >= 60.0);
@@ -180,7 +194,10 @@ mod tests {
         let q = Vec3::new(0.1, 0.2, 0.05);
         let (u, v, _) = cam.project(&q).expect("visible");
         let (u2, v2, _) = p.camera.project(&q).expect("visible");
-        assert!((u2 - (u - x0) * 32.0 / side).abs() < 1e-9 && (v2 - (v - y0) * 32.0 / side).abs() < 1e-9);
+        assert!(
+            (u2 - (u - x0) * 32.0 / side).abs() < 1e-9
+                && (v2 - (v - y0) * 32.0 / side).abs() < 1e-9
+        );
         // The disc fills the middle of the output.
         let mid = 16 * 32 + 16;
         assert!(p.mask[mid] > 0.99 && p.mask[0] < 0.01);
@@ -191,13 +208,25 @@ mod tests {
     fn the_same_object_at_two_resolutions_gives_the_same_input() {
         let small = disc_image(64, 64, 30.0, 34.0, 12.0);
         let large = disc_image(256, 256, 120.0, 136.0, 48.0);
-        let cam_s = Camera::look_at(Intrinsics::from_fov(64, 64, 0.8), Vec3::new(0.0, -3.0, 0.5), Vec3::zeros());
-        let cam_l = Camera::look_at(Intrinsics::from_fov(256, 256, 0.8), Vec3::new(0.0, -3.0, 0.5), Vec3::zeros());
+        let cam_s = Camera::look_at(
+            Intrinsics::from_fov(64, 64, 0.8),
+            Vec3::new(0.0, -3.0, 0.5),
+            Vec3::zeros(),
+        );
+        let cam_l = Camera::look_at(
+            Intrinsics::from_fov(256, 256, 0.8),
+            Vec3::new(0.0, -3.0, 0.5),
+            Vec3::zeros(),
+        );
         let a = prepare_view(&small, &cam_s, [1.0; 3], 32);
         let b = prepare_view(&large, &cam_l, [1.0; 3], 32);
-        let diff = a.mask.iter().zip(&b.mask).map(|(x, y)| (x - y).abs()).sum::<f32>() / a.mask.len() as f32;
+        let diff = a.mask.iter().zip(&b.mask).map(|(x, y)| (x - y).abs()).sum::<f32>()
+            / a.mask.len() as f32;
         assert!(diff < 0.03, "{diff}");
-        assert!((a.camera.intrinsics.fl_x - b.camera.intrinsics.fl_x).abs() / a.camera.intrinsics.fl_x < 0.05);
+        assert!(
+            (a.camera.intrinsics.fl_x - b.camera.intrinsics.fl_x).abs() / a.camera.intrinsics.fl_x
+                < 0.05
+        );
     }
 
     #[test]

@@ -84,20 +84,41 @@ pub fn write_object_folder(obj: &ArticulatedObject, out: &Path, robot_name: &str
 /// Writes the files of [`write_object_folder`] into an existing folder (for
 /// callers that assemble a larger atomic folder themselves).
 pub fn write_object_files(obj: &ArticulatedObject, dir: &Path, robot_name: &str) -> Result<()> {
-    obj.validate().map_err(Error::Invalid)?;
     let meshes: Vec<crate::TriMesh> = obj
         .parts
         .iter()
         .map(|p| p.mesh.clone().unwrap_or_else(|| crate::TriMesh::cuboid(&p.bbox, [0.7, 0.7, 0.7])))
         .collect();
+    write_object_files_with_meshes(obj, &meshes, &meshes, dir, robot_name)
+}
+
+/// [`write_object_files`] with one mesh per part for the OBJ files and
+/// another for the GLB (a reconstruction writes a baked texture for OBJ/MTL,
+/// which MuJoCo shows, and vertex colours in the GLB).
+pub fn write_object_files_with_meshes(
+    obj: &ArticulatedObject,
+    obj_meshes: &[crate::TriMesh],
+    glb_meshes: &[crate::TriMesh],
+    dir: &Path,
+    robot_name: &str,
+) -> Result<()> {
+    obj.validate().map_err(Error::Invalid)?;
+    if obj_meshes.len() != obj.parts.len() || glb_meshes.len() != obj.parts.len() {
+        return Err(Error::Invalid(format!(
+            "{} parts but {} / {} meshes",
+            obj.parts.len(),
+            obj_meshes.len(),
+            glb_meshes.len()
+        )));
+    }
     let mesh_dir = dir.join("meshes");
     std::fs::create_dir_all(&mesh_dir).map_err(|e| Error::io(&mesh_dir, e))?;
-    for (k, m) in meshes.iter().enumerate() {
+    for (k, m) in obj_meshes.iter().enumerate() {
         obj::write_obj(m, &mesh_dir, &format!("part_{k}"))?;
     }
     parts_json::write_parts_json(obj, &dir.join("parts.json"))?;
     urdf::write_urdf(obj, &dir.join("object.urdf"), robot_name)?;
-    glb::write_glb(obj, &meshes, &dir.join("object.glb"))?;
+    glb::write_glb(obj, glb_meshes, &dir.join("object.glb"))?;
     Ok(())
 }
 

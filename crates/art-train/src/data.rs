@@ -1,0 +1,154 @@
+//! Training samples: a dataset sample folder read into what one training
+//! step needs — the network's input views (preprocessed exactly as
+//! `art reconstruct` does), the per-part supervision images with their
+//! cameras, and the articulation targets in the conventions of FORMATS.md
+//! (slot k ↔ part k by the part order rule; prismatic pivot target = box
+//! centre; dynamics as the network's normalised S).
+
+use art_core::camera::Camera;
+use art_core::formats::capture::Capture;
+use art_core::formats::parts_json::read_parts_json;
+use art_core::kinematics::normalised_from_physical;
+use art_core::{Error, JointKind};
+use art_data::preprocess::prepare_view;
+use art_model::{ModelConfig, View};
+use std::path::{Path, PathBuf};
+
+/// Articulation targets, one row per part.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Targets {
+    pub center: Vec<[f32; 3]>,
+    pub size: Vec<[f32; 3]>,
+    /// Motion class per part: 0 prismatic, 1 revolute; `None` for static
+    /// parts (the base, and every part of a pre-training object).
+    pub motion: Vec<Option<usize>>,
+    pub axis: Vec<[f32; 3]>,
+    pub pivot: Vec<[f32; 3]>,
+    /// Normalised dynamics `S` per state.
+    pub dynamics: Vec<Vec<f32>>,
+}
+
+/// One supervision view: a camera at the supervision resolution and every
+/// part rendered alone (RGBA, straight alpha).
+#[derive(Debug, Clone)]
+pub struct SupervisionView {
+    pub camera: Camera,
+    pub state: usize,
+    pub width: usize,
+    pub height: usize,
+    /// Per part, `[h·w]` RGBA texels (row-major) as `[f32; 4]`.
+    pub parts: Vec<Vec<[f32; 4]>>,
+}
+
+/// Everything one training step needs from a sample.
+#[derive(Debug, Clone)]
+pub struct TrainSample {
+    pub dir: PathBuf,
+    pub category: Option<String>,
+    pub views: Vec<View>,
+    pub parts: usize,
+    pub targets: Targets,
+    pub supervision: Vec<SupervisionView>,
+    pub background: [f32; 3],
+}
+
+fn load_rgba(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), Error> {
+    let img = image::open(path)
+        .map_err(|source| Error::Image { path: path.to_path_buf(), source })?
+        .to_rgba32f();
+    Ok((img.width() as usize, img.height() as usize, img.pixels().map(|p| p.0).collect()))
+}
+
+/// Reads a sample folder for training with the model's config.
+pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> {
+    let cap = Capture::read(dir)?;
+    let gt_path = dir.join("gt/parts.json");
+    let gt = read_parts_json(&gt_path, false)?;
+    if cap.state_count > cfg.states {
+        return Err(Error::field(
+            dir.join("transforms.json"),
+            "frames[].state",
+            format!("the sample has {} states, the model {}", cap.state_count, cfg.states),
+        ));
+    }
+    let mut views = Vec::with_capacity(cap.frames.len());
+    let mut supervision = Vec::with_capacity(cap.frames.len());
+    for (i, f) in cap.frames.iter().enumerate() {
+        let img = cap.load_image(i)?;
+        let prepared = prepare_view(&img, &f.camera, cap.background, cfg.image_size);
+        views.push(View { rgb: prepared.rgb, camera: prepared.camera, state: f.state });
+        if f.part_images.len() != gt.parts.len() {
+            return Err(Error::field(
+                dir.join("transforms.json"),
+                format!("frames[{i}].part_paths"),
+                format!("has {} images, the object {} parts", f.part_images.len(), gt.parts.len()),
+            ));
+        }
+        let mut parts = Vec::with_capacity(gt.parts.len());
+        let (mut w, mut h) = (0, 0);
+        for p in &f.part_images {
+            let (pw, ph, px) = load_rgba(p)?;
+            (w, h) = (pw, ph);
+            parts.push(px);
+        }
+        let scale = w as f64 / f.camera.intrinsics.width as f64;
+        let camera = Camera {
+            intrinsics: f.camera.intrinsics.cropped_resized(0.0, 0.0, scale, w as u32, h as u32),
+            ..f.camera
+        };
+        supervision.push(SupervisionView { camera, state: f.state, width: w, height: h, parts });
+    }
+    let r = gt.radius;
+    let v3 = |v: art_core::Vec3| [v.x as f32, v.y as f32, v.z as f32];
+    let targets = Targets {
+        center: gt.parts.iter().map(|p| v3(p.bbox.center)).collect(),
+        size: gt.parts.iter().map(|p| v3(p.bbox.size)).collect(),
+        motion: gt
+            .parts
+            .iter()
+            .map(|p| p.joint.map(|j| usize::from(j.kind == JointKind::Revolute)))
+            .collect(),
+        axis: gt
+            .parts
+            .iter()
+            .map(|p| p.joint.map_or([0.0, 0.0, 1.0], |j| v3(j.axis.into_inner())))
+            .collect(),
+        pivot: gt
+            .parts
+            .iter()
+            .map(|p| p.joint.map_or(v3(p.bbox.center), |j| v3(j.pivot)))
+            .collect(),
+        dynamics: gt
+            .parts
+            .iter()
+            .map(|p| {
+                (0..cfg.states)
+                    .map(|t| {
+                        let v = p.values.get(t).copied().unwrap_or(0.0);
+                        p.joint.map_or(0.0, |j| normalised_from_physical(j.kind, v, r) as f32)
+                    })
+                    .collect()
+            })
+            .collect(),
+    };
+    Ok(TrainSample {
+        dir: dir.to_path_buf(),
+        category: gt.category.clone(),
+        views,
+        parts: gt.parts.len(),
+        targets,
+        supervision,
+        background: cap.background,
+    })
+}
+
+/// Every sample folder directly under `dataset`, sorted by name.
+pub fn sample_dirs(dataset: &Path) -> Result<Vec<PathBuf>, Error> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(dataset)
+        .map_err(|e| Error::io(dataset, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("transforms.json").is_file() && p.join("gt/parts.json").is_file())
+        .collect();
+    dirs.sort();
+    Ok(dirs)
+}

@@ -1,0 +1,631 @@
+//! The training loop (paper Sec. 3.4): AdamW with (β1, β2) = (0.9, 0.95),
+//! linear warm-up then cosine decay, gradient-norm clipping; per-part
+//! rendering losses on random ray subsets, articulation losses; `1/β`
+//! annealed linearly; resolution annealing of the supervision (half
+//! resolution for the first part of the run, then full); two stages
+//! (`pretrain`: rendering + box losses; `articulated`: all losses).
+//!
+//! Runs are robust: checkpoints (model + field decoder as safetensors,
+//! optimizer state, step, RNG state, config) are written atomically every N
+//! steps and at the end; `resume` continues from the last one; a non-finite
+//! loss stops the run with a clear error and leaves the last good checkpoint.
+//! Every step appends a JSON line to `metrics.jsonl`.
+
+use crate::data::{load_sample, sample_dirs, SupervisionView, TrainSample};
+use crate::losses::{articulation_losses, existence_loss, LossWeights};
+use art_core::JointKind;
+use art_model::{ArtModel, ModelConfig};
+use art_render::{render, FieldConfig, FieldDecoder, Parts, Rays, RenderOptions};
+use burn::module::Module;
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamWConfig, GradientsParams};
+use burn::store::{BurnpackStore, ModuleSnapshot, SafetensorsStore};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Errors of training.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Core(#[from] art_core::Error),
+    #[error(transparent)]
+    Model(#[from] art_model::ModelError),
+    #[error(transparent)]
+    Render(#[from] art_render::RenderError),
+    #[error("{0}")]
+    Invalid(String),
+    #[error("{path}: {message}")]
+    Checkpoint { path: PathBuf, message: String },
+    #[error(
+        "step {step}: loss is {value} (not finite); stopped, the last good checkpoint is kept"
+    )]
+    NonFinite { step: usize, value: f32 },
+}
+
+/// Which stage of the paper's schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage {
+    /// Static multi-part objects: rendering losses and box MSE only.
+    Pretrain,
+    /// Articulated objects: every loss.
+    Articulated,
+}
+
+/// Everything a run is configured by (saved in `RUN/train.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub model: ModelConfig,
+    pub field: FieldConfig,
+    pub stage: Stage,
+    pub steps: usize,
+    /// Objects per step (their losses are averaged).
+    pub batch: usize,
+    /// Random rays per state and object for the rendering losses.
+    pub rays_per_state: usize,
+    /// Samples per part along each ray.
+    pub samples_per_part: usize,
+    /// Peak learning rate.
+    pub lr: f64,
+    /// Linear warm-up steps, then cosine decay to `lr · min_lr_fraction`.
+    pub warmup: usize,
+    pub min_lr_fraction: f64,
+    pub weight_decay: f32,
+    /// Gradient-norm clipping.
+    pub clip_norm: f32,
+    /// `1/β` goes linearly from `inv_beta_start` to `inv_beta_end`.
+    pub inv_beta_start: f64,
+    pub inv_beta_end: f64,
+    /// Fraction of the run supervised at half resolution (resolution
+    /// annealing, the paper's 128 → 256 scaled to the preset).
+    pub low_res_fraction: f64,
+    /// Probability that a step runs all slots and trains the existence logit.
+    pub all_slots_probability: f64,
+    pub weights: LossWeights,
+    pub seed: u64,
+    /// Checkpoint every this many steps (and at the end).
+    pub checkpoint_every: usize,
+    /// Detach the renders from the graph (a control: nothing learns from
+    /// the rendering losses then). Off in real runs.
+    pub cut_render_gradients: bool,
+}
+
+impl TrainConfig {
+    /// Defaults for a preset and stage.
+    pub fn new(model: ModelConfig, stage: Stage, steps: usize) -> Self {
+        let field = FieldConfig::from_model(&model);
+        TrainConfig {
+            model,
+            field,
+            stage,
+            steps,
+            batch: 2,
+            rays_per_state: 512,
+            samples_per_part: 32,
+            lr: 4e-4,
+            warmup: (steps / 20).clamp(1, 500),
+            min_lr_fraction: 0.05,
+            weight_decay: 0.05,
+            clip_norm: 1.0,
+            inv_beta_start: 20.0,
+            inv_beta_end: 200.0,
+            low_res_fraction: 0.3,
+            all_slots_probability: 0.2,
+            weights: LossWeights::default(),
+            seed: 0,
+            checkpoint_every: 100,
+            cut_render_gradients: false,
+        }
+    }
+
+    /// Learning rate at `step` (0-based): warm-up then cosine.
+    pub fn lr_at(&self, step: usize) -> f64 {
+        if step < self.warmup {
+            return self.lr * (step + 1) as f64 / self.warmup as f64;
+        }
+        let span = (self.steps.saturating_sub(self.warmup)).max(1) as f64;
+        let p = ((step - self.warmup) as f64 / span).min(1.0);
+        let min = self.lr * self.min_lr_fraction;
+        min + (self.lr - min) * 0.5 * (1.0 + (std::f64::consts::PI * p).cos())
+    }
+
+    /// `β` at `step`: `1/β` linear from start to end over the run.
+    pub fn beta_at(&self, step: usize) -> f64 {
+        let p = step as f64 / self.steps.max(1) as f64;
+        1.0 / (self.inv_beta_start + (self.inv_beta_end - self.inv_beta_start) * p.min(1.0))
+    }
+}
+
+/// The trainable modules: the network and the field decoder.
+#[derive(Module, Debug)]
+pub struct Trainable {
+    pub model: ArtModel,
+    pub decoder: FieldDecoder,
+}
+
+/// What one step measured.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepMetrics {
+    pub step: usize,
+    pub loss: f32,
+    pub rgb: f32,
+    pub mask: f32,
+    pub motion: f32,
+    pub bbox: f32,
+    pub axis: f32,
+    pub pivot: f32,
+    pub dynamics: f32,
+    pub existence: f32,
+    /// Per-part PSNR of the rendered rays (dB).
+    pub psnr: f32,
+    /// Mean absolute error of box, axis, pivot and dynamics.
+    pub articulation_error: f32,
+    pub lr: f64,
+    pub beta: f64,
+    pub seconds: f64,
+}
+
+/// Rays and per-part targets of one state of one object.
+struct RayBatch {
+    rays: Vec<art_core::Ray>,
+    /// `[P][N]` RGB on the background and alpha.
+    rgb: Vec<Vec<[f32; 3]>>,
+    alpha: Vec<Vec<f32>>,
+}
+
+/// Random rays of state `t`: `n` (view, pixel) picks among the state's
+/// supervision views at `1/factor` resolution; targets are the per-part
+/// images box-filtered over each `factor × factor` block.
+fn pick_rays(
+    sample: &TrainSample,
+    t: usize,
+    n: usize,
+    factor: usize,
+    rng: &mut ChaCha8Rng,
+) -> Option<RayBatch> {
+    let views: Vec<&SupervisionView> = sample.supervision.iter().filter(|v| v.state == t).collect();
+    if views.is_empty() {
+        return None;
+    }
+    let p = sample.parts;
+    let bg = sample.background;
+    let mut out = RayBatch {
+        rays: Vec::with_capacity(n),
+        rgb: vec![Vec::with_capacity(n); p],
+        alpha: vec![Vec::with_capacity(n); p],
+    };
+    for _ in 0..n {
+        let v = views[rng.random_range(0..views.len())];
+        let (bw, bh) = ((v.width / factor).max(1), (v.height / factor).max(1));
+        let (bx, by) = (rng.random_range(0..bw), rng.random_range(0..bh));
+        let (px, py) = ((bx as f64 + 0.5) * factor as f64, (by as f64 + 0.5) * factor as f64);
+        out.rays.push(v.camera.ray_through(px, py));
+        for k in 0..p {
+            let (mut c, mut a) = ([0.0f32; 3], 0.0f32);
+            let mut count = 0.0f32;
+            for dy in 0..factor {
+                for dx in 0..factor {
+                    let (x, y) = (bx * factor + dx, by * factor + dy);
+                    if x < v.width && y < v.height {
+                        let texel = v.parts[k][y * v.width + x];
+                        for ch in 0..3 {
+                            c[ch] += texel[ch] * texel[3] + bg[ch] * (1.0 - texel[3]);
+                        }
+                        a += texel[3];
+                        count += 1.0;
+                    }
+                }
+            }
+            out.rgb[k].push(c.map(|x| x / count.max(1.0)));
+            out.alpha[k].push(a / count.max(1.0));
+        }
+    }
+    Some(out)
+}
+
+/// One optimisation step's losses for one object (a scalar tensor) and its
+/// metrics.
+fn object_losses(
+    net: &Trainable,
+    sample: &TrainSample,
+    cfg: &TrainConfig,
+    step: usize,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> Result<(Tensor<1>, StepMetrics), TrainError> {
+    let mcfg = &net.model.config;
+    let articulated = cfg.stage == Stage::Articulated;
+    let p = sample.parts;
+    let all_slots = articulated && p < mcfg.slots && rng.random_bool(cfg.all_slots_probability);
+    let run_slots = if all_slots { mcfg.slots } else { p };
+    let full = net.model.forward(&sample.views, run_slots)?;
+    let out = if all_slots {
+        let keep = |t: Tensor<2>| t.narrow(0, 0, p);
+        art_model::ModelOutput {
+            planes: full.planes.clone().narrow(0, 0, p),
+            center: keep(full.center.clone()),
+            size: keep(full.size.clone()),
+            motion_logits: keep(full.motion_logits.clone()),
+            axis: keep(full.axis.clone()),
+            pivot: keep(full.pivot.clone()),
+            dynamics: keep(full.dynamics.clone()),
+            existence: full.existence.clone().narrow(0, 0, p),
+        }
+    } else {
+        full.clone()
+    };
+    let w = &cfg.weights;
+    let zero = || Tensor::<1>::zeros([1], device);
+    // Rendering losses, per part, on random rays of every state.
+    let factor = if (step as f64) < cfg.low_res_fraction * cfg.steps as f64 { 2 } else { 1 };
+    let kinds: Vec<Option<JointKind>> = sample
+        .targets
+        .motion
+        .iter()
+        .map(|m| m.map(|c| if c == 1 { JointKind::Revolute } else { JointKind::Prismatic }))
+        .collect();
+    let options = RenderOptions {
+        samples_per_part: cfg.samples_per_part,
+        beta: cfg.beta_at(step),
+        background: sample.background,
+        sampling: art_render::Sampling::Stratified { seed: rng.random() },
+        ..Default::default()
+    };
+    let (mut rgb_loss, mut mask_loss) = (zero(), zero());
+    let mut states = 0usize;
+    for t in 0..mcfg.states {
+        let Some(batch) = pick_rays(sample, t, cfg.rays_per_state, factor, rng) else { continue };
+        let n = batch.rays.len();
+        let parts = Parts::from_model_output(&out, t, kinds.clone())?;
+        let r = render(&net.decoder, &parts, &Rays::from_core(&batch.rays, device), &options)?;
+        let (mut rgb, mut opacity) = (r.parts.rgb, r.parts.opacity);
+        if cfg.cut_render_gradients {
+            rgb = rgb.detach();
+            opacity = opacity.detach();
+        }
+        let target_rgb: Vec<f32> = batch.rgb.iter().flatten().flatten().copied().collect();
+        let target_a: Vec<f32> = batch.alpha.iter().flatten().copied().collect();
+        let target_rgb = Tensor::<3>::from_data(TensorData::new(target_rgb, [p, n, 3]), device);
+        let target_a = Tensor::<2>::from_data(TensorData::new(target_a, [p, n]), device);
+        rgb_loss = rgb_loss + (rgb - target_rgb).powf_scalar(2.0).mean().reshape([1]);
+        mask_loss = mask_loss + (opacity - target_a).powf_scalar(2.0).mean().reshape([1]);
+        states += 1;
+    }
+    if states > 0 {
+        rgb_loss = rgb_loss / states as f64;
+        mask_loss = mask_loss / states as f64;
+    }
+    let a = articulation_losses(&out, &sample.targets, articulated, device);
+    let existence =
+        if all_slots { existence_loss(full.existence.clone(), p, device) } else { zero() };
+    let total = rgb_loss.clone() * w.rgb
+        + mask_loss.clone() * w.mask
+        + a.bbox.clone() * w.bbox
+        + a.motion.clone() * w.motion
+        + a.axis.clone() * w.axis
+        + a.pivot.clone() * w.pivot
+        + a.dynamics.clone() * w.dynamics
+        + existence.clone() * w.existence;
+    let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
+    let rgb_mse = scalar(&rgb_loss);
+    let metrics = StepMetrics {
+        step,
+        loss: scalar(&total),
+        rgb: rgb_mse,
+        mask: scalar(&mask_loss),
+        motion: scalar(&a.motion),
+        bbox: scalar(&a.bbox),
+        axis: scalar(&a.axis),
+        pivot: scalar(&a.pivot),
+        dynamics: scalar(&a.dynamics),
+        existence: scalar(&existence),
+        psnr: -10.0 * rgb_mse.max(1e-10).log10(),
+        articulation_error: articulation_error(&out, sample),
+        ..Default::default()
+    };
+    Ok((total, metrics))
+}
+
+/// Mean absolute error of box centre/size (all parts), axis, pivot and
+/// dynamics (movable parts) against the targets.
+pub fn articulation_error(out: &art_model::ModelOutput, sample: &TrainSample) -> f32 {
+    let rows = |t: &Tensor<2>| -> Vec<f32> { t.clone().into_data().iter::<f32>().collect() };
+    let (c, s, ax, pv, dy) = (
+        rows(&out.center),
+        rows(&out.size),
+        rows(&out.axis),
+        rows(&out.pivot),
+        rows(&out.dynamics),
+    );
+    let tg = &sample.targets;
+    let t_states = out.dynamics.dims()[1];
+    let (mut sum, mut n) = (0.0f32, 0usize);
+    for k in 0..sample.parts {
+        for i in 0..3 {
+            sum += (c[3 * k + i] - tg.center[k][i]).abs() + (s[3 * k + i] - tg.size[k][i]).abs();
+            n += 2;
+        }
+        if tg.motion[k].is_some() {
+            for i in 0..3 {
+                sum +=
+                    (ax[3 * k + i] - tg.axis[k][i]).abs() + (pv[3 * k + i] - tg.pivot[k][i]).abs();
+                n += 2;
+            }
+            for t in 0..t_states.min(tg.dynamics[k].len()) {
+                sum += (dy[k * t_states + t] - tg.dynamics[k][t]).abs();
+                n += 1;
+            }
+        }
+    }
+    sum / n.max(1) as f32
+}
+
+/// A training run in a folder.
+pub struct Trainer {
+    pub cfg: TrainConfig,
+    pub run: PathBuf,
+    pub net: Trainable,
+    optim: burn::optim::ModuleOptimizer,
+    pub step: usize,
+    rng: ChaCha8Rng,
+    samples: Vec<PathBuf>,
+    device: Device,
+    cache: std::collections::HashMap<PathBuf, TrainSample>,
+}
+
+impl std::fmt::Debug for Trainer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Trainer").field("run", &self.run).field("step", &self.step).finish()
+    }
+}
+
+/// The state saved beside the weights.
+#[derive(Debug, Serialize, Deserialize)]
+struct RunState {
+    step: usize,
+    rng: ChaCha8Rng,
+}
+
+fn ck_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Checkpoint { path: path.to_path_buf(), message: e.to_string() }
+}
+
+impl Trainer {
+    /// Starts a new run (or, with `resume`, continues the one in `run`).
+    /// `init`: weights to start from (a pre-training checkpoint).
+    pub fn new(
+        cfg: TrainConfig,
+        data: &Path,
+        run: &Path,
+        resume: bool,
+        init: Option<&Path>,
+        device: Device,
+    ) -> Result<Self, TrainError> {
+        cfg.model.validate().map_err(TrainError::Invalid)?;
+        let samples = sample_dirs(data)?;
+        if samples.is_empty() {
+            return Err(TrainError::Invalid(format!(
+                "{}: no dataset samples (folders with transforms.json and gt/parts.json)",
+                data.display()
+            )));
+        }
+        std::fs::create_dir_all(run).map_err(|e| art_core::Error::io(run, e))?;
+        device.seed(cfg.seed);
+        let net = Trainable {
+            model: ArtModel::new(&cfg.model, &device)?,
+            decoder: cfg.field.init(&device),
+        };
+        let optim = AdamWConfig::new()
+            .with_beta_1(0.9)
+            .with_beta_2(0.95)
+            .with_weight_decay(cfg.weight_decay)
+            .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.clip_norm)))
+            .init();
+        let mut t = Trainer {
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            cfg,
+            run: run.to_path_buf(),
+            net,
+            optim,
+            step: 0,
+            samples,
+            device,
+            cache: Default::default(),
+        };
+        let ckpt = run.join("checkpoint");
+        if resume && ckpt.join("state.json").is_file() {
+            t.load_checkpoint(&ckpt)?;
+        } else if let Some(init) = init {
+            let mut store = SafetensorsStore::from_file(init).allow_partial(false);
+            t.net.model.load_from(&mut store).map_err(|e| ck_err(init, e))?;
+        }
+        let cfg_text = serde_json::to_string_pretty(&t.cfg).map_err(|e| ck_err(run, e))?;
+        std::fs::write(run.join("train.json"), cfg_text)
+            .map_err(|e| art_core::Error::io(run, e))?;
+        Ok(t)
+    }
+
+    fn sample(&mut self, i: usize) -> Result<TrainSample, TrainError> {
+        let dir = self.samples[i].clone();
+        if let Some(s) = self.cache.get(&dir) {
+            return Ok(s.clone());
+        }
+        let s = load_sample(&dir, &self.cfg.model)?;
+        if self.cache.len() < 256 {
+            self.cache.insert(dir, s.clone());
+        }
+        Ok(s)
+    }
+
+    /// One optimisation step; returns its metrics.
+    pub fn train_step(&mut self) -> Result<StepMetrics, TrainError> {
+        let start = std::time::Instant::now();
+        let step = self.step;
+        let picks: Vec<usize> =
+            (0..self.cfg.batch).map(|_| self.rng.random_range(0..self.samples.len())).collect();
+        let mut total: Option<Tensor<1>> = None;
+        let mut sum = StepMetrics::default();
+        for &i in &picks {
+            let sample = self.sample(i)?;
+            let (loss, m) =
+                object_losses(&self.net, &sample, &self.cfg, step, &mut self.rng, &self.device)?;
+            total = Some(match total {
+                None => loss,
+                Some(t) => t + loss,
+            });
+            accumulate(&mut sum, &m);
+        }
+        let b = picks.len().max(1) as f32;
+        let total = total.ok_or_else(|| TrainError::Invalid("empty batch".into()))? / b as f64;
+        let value = total.clone().into_scalar::<f32>();
+        if !value.is_finite() {
+            return Err(TrainError::NonFinite { step, value });
+        }
+        let grads = total.backward();
+        let grads = GradientsParams::from_grads(grads, &self.net);
+        let lr = self.cfg.lr_at(step);
+        let net = std::mem::replace(&mut self.net, placeholder(&self.cfg, &self.device)?);
+        self.net = self.optim.step(lr, net, grads);
+        self.step += 1;
+        let mut m = scale(sum, 1.0 / b);
+        m.step = step;
+        m.lr = lr;
+        m.beta = self.cfg.beta_at(step);
+        m.seconds = start.elapsed().as_secs_f64();
+        Ok(m)
+    }
+
+    /// Runs to `cfg.steps`, checkpointing, logging every step to
+    /// `metrics.jsonl`, calling `progress` after each step.
+    pub fn run(&mut self, progress: &mut dyn FnMut(&StepMetrics)) -> Result<(), TrainError> {
+        let log_path = self.run.join("metrics.jsonl");
+        let mut log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .map_err(|e| art_core::Error::io(&log_path, e))?;
+        while self.step < self.cfg.steps {
+            let m = self.train_step()?;
+            let line = serde_json::to_string(&m).map_err(|e| ck_err(&log_path, e))?;
+            writeln!(log, "{line}").map_err(|e| art_core::Error::io(&log_path, e))?;
+            progress(&m);
+            if self.step % self.cfg.checkpoint_every == 0 || self.step == self.cfg.steps {
+                self.save_checkpoint()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes `RUN/checkpoint/` atomically: `model.safetensors` (+ `.json`),
+    /// `decoder.safetensors` (+ `.json`), `trainable.bpk` (both with parameter
+    /// ids, for resuming), `optimizer.bin`, `state.json`.
+    pub fn save_checkpoint(&self) -> Result<(), TrainError> {
+        let dir = art_core::atomic::AtomicDir::create(self.run.join("checkpoint"))?;
+        let p = dir.path();
+        art_model::checkpoint::save(&self.net.model, &p.join("model.safetensors"))?;
+        let mut store = SafetensorsStore::from_file(p.join("decoder.safetensors")).overwrite(true);
+        self.net.decoder.save_into(&mut store).map_err(|e| ck_err(p, e))?;
+        let field = serde_json::to_string_pretty(&self.cfg.field).map_err(|e| ck_err(p, e))?;
+        std::fs::write(p.join("decoder.json"), field).map_err(|e| art_core::Error::io(p, e))?;
+        // The burnpack copy keeps the parameter ids the optimizer state is
+        // keyed by; the safetensors files are the exported weights.
+        let mut pack =
+            BurnpackStore::from_file(p.join("trainable.bpk")).overwrite(true).auto_extension(false);
+        self.net.save_into(&mut pack).map_err(|e| ck_err(p, e))?;
+        self.optim
+            .to_record()
+            .save(p.join("optimizer.bin"))
+            .map_err(|e| ck_err(p, format!("{e:?}")))?;
+        let state = serde_json::to_string(&RunState { step: self.step, rng: self.rng.clone() })
+            .map_err(|e| ck_err(p, e))?;
+        std::fs::write(p.join("state.json"), state).map_err(|e| art_core::Error::io(p, e))?;
+        dir.commit()?;
+        Ok(())
+    }
+
+    fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
+        // The weights go into the modules built by `new` (not fresh ones), so
+        // the parameter ids the optimizer record is keyed by stay the same.
+        let saved = art_model::checkpoint::load_config(&dir.join("model.safetensors"))?;
+        if saved != self.cfg.model {
+            return Err(ck_err(
+                dir,
+                format!(
+                    "checkpoint is of preset `{}`, the run's config is `{}`",
+                    saved.preset, self.cfg.model.preset
+                ),
+            ));
+        }
+        let mut pack = BurnpackStore::from_file(dir.join("trainable.bpk")).auto_extension(false);
+        let r = self.net.load_from(&mut pack).map_err(|e| ck_err(dir, e))?;
+        if !r.errors.is_empty() || !r.missing.is_empty() {
+            return Err(ck_err(dir, "checkpoint tensors do not fit the run's model"));
+        }
+        let record = burn::optim::OptimizerRecord::load(dir.join("optimizer.bin"))
+            .map_err(|e| ck_err(dir, format!("{e:?}")))?;
+        let optim = std::mem::replace(&mut self.optim, AdamWConfig::new().init());
+        self.optim = optim.load_record(record);
+        let text = std::fs::read_to_string(dir.join("state.json"))
+            .map_err(|e| art_core::Error::io(dir, e))?;
+        let state: RunState = serde_json::from_str(&text).map_err(|e| ck_err(dir, e))?;
+        self.step = state.step;
+        self.rng = state.rng;
+        Ok(())
+    }
+}
+
+fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainError> {
+    // A minimal stand-in while the optimizer consumes the real modules.
+    let tiny = ModelConfig {
+        blocks: 1,
+        dim: 8,
+        heads: 1,
+        slots: 1,
+        plane_grid: 1,
+        plane_upsample: 1,
+        plane_channels: 1,
+        image_size: 8,
+        ..cfg.model.clone()
+    };
+    Ok(Trainable {
+        model: ArtModel::new(&tiny, device)?,
+        decoder: FieldConfig { plane_channels: 1, hidden: 1, ..cfg.field.clone() }.init(device),
+    })
+}
+
+fn accumulate(sum: &mut StepMetrics, m: &StepMetrics) {
+    sum.loss += m.loss;
+    sum.rgb += m.rgb;
+    sum.mask += m.mask;
+    sum.motion += m.motion;
+    sum.bbox += m.bbox;
+    sum.axis += m.axis;
+    sum.pivot += m.pivot;
+    sum.dynamics += m.dynamics;
+    sum.existence += m.existence;
+    sum.psnr += m.psnr;
+    sum.articulation_error += m.articulation_error;
+}
+
+fn scale(mut m: StepMetrics, k: f32) -> StepMetrics {
+    for v in [
+        &mut m.loss,
+        &mut m.rgb,
+        &mut m.mask,
+        &mut m.motion,
+        &mut m.bbox,
+        &mut m.axis,
+        &mut m.pivot,
+        &mut m.dynamics,
+        &mut m.existence,
+        &mut m.psnr,
+        &mut m.articulation_error,
+    ] {
+        *v *= k;
+    }
+    m
+}

@@ -1,0 +1,123 @@
+//! Training behaviour: an overfit run on one object learns (and does not
+//! when the renderer's gradients are cut), and a resumed run reaches the
+//! same parameters as one run straight through.
+
+use art_data::dataset::{generate, DatasetSpec, Split};
+use art_data::sample::SampleSettings;
+use art_data::Category;
+use art_model::ModelConfig;
+use art_train::train::{Stage, StepMetrics, TrainConfig, Trainer};
+use burn::module::Module;
+use burn::tensor::Device;
+use std::path::Path;
+
+fn one_object(dir: &Path) {
+    let spec = DatasetSpec {
+        categories: vec![Category::Microwave],
+        count: 1,
+        seed: 0,
+        split: Split::Train,
+        sequences: 1,
+        sample: SampleSettings {
+            views: 4,
+            states: 2,
+            novel: 0,
+            res: 64,
+            sup_res: 64,
+            ..Default::default()
+        },
+    };
+    generate(&spec, dir, &|_, _| {}).expect("generate");
+}
+
+fn config(steps: usize) -> TrainConfig {
+    let mut cfg = TrainConfig::new(ModelConfig::tiny(), Stage::Articulated, steps);
+    cfg.batch = 1;
+    cfg.rays_per_state = 256;
+    cfg.lr = 1e-3;
+    cfg.checkpoint_every = 1000;
+    cfg
+}
+
+fn run(cfg: TrainConfig, data: &Path, out: &Path) -> Vec<StepMetrics> {
+    let mut t =
+        Trainer::new(cfg, data, out, false, None, Device::flex().autodiff()).expect("trainer");
+    let mut log = vec![];
+    t.run(&mut |m| log.push(m.clone())).expect("run");
+    log
+}
+
+fn mean(v: &[StepMetrics], f: impl Fn(&StepMetrics) -> f32) -> f32 {
+    v.iter().map(f).sum::<f32>() / v.len() as f32
+}
+
+#[test]
+fn overfitting_one_object_raises_psnr_and_lowers_articulation_error() {
+    let root = tempfile::tempdir().expect("tmp");
+    let data = root.path().join("data");
+    one_object(&data);
+    let steps = 160;
+    let log = run(config(steps), &data, &root.path().join("run"));
+    let (first, last) = (&log[..10], &log[steps - 10..]);
+    let gain = mean(last, |m| m.psnr) - mean(first, |m| m.psnr);
+    let err_ratio = mean(last, |m| m.articulation_error) / mean(first, |m| m.articulation_error);
+    eprintln!("PSNR gain {gain:.2} dB, articulation error ratio {err_ratio:.3}");
+    assert!(gain >= 6.0, "per-part PSNR rose by only {gain:.2} dB");
+    assert!(err_ratio <= 0.5, "articulation error fell only to {err_ratio:.3} of its start");
+
+    // The control: with the renderer's gradients cut, PSNR does not rise so.
+    let mut cut = config(steps);
+    cut.cut_render_gradients = true;
+    let log = run(cut, &data, &root.path().join("cut"));
+    let gain_cut = mean(&log[steps - 10..], |m| m.psnr) - mean(&log[..10], |m| m.psnr);
+    eprintln!("with cut render gradients: PSNR gain {gain_cut:.2} dB");
+    assert!(gain_cut < 6.0, "PSNR rose {gain_cut:.2} dB without render gradients");
+}
+
+fn parameters(t: &Trainer) -> Vec<f32> {
+    let mut out = vec![];
+    let record = t.net.clone();
+    // Every float parameter, in module order.
+    struct Collect<'a>(&'a mut Vec<f32>);
+    impl burn::module::ModuleVisitor for Collect<'_> {
+        fn visit_float<const D: usize>(
+            &mut self,
+            param: &burn::module::Param<burn::tensor::Tensor<D>>,
+        ) {
+            self.0.extend(param.val().into_data().iter::<f32>());
+        }
+    }
+    record.visit(&mut Collect(&mut out));
+    out
+}
+
+#[test]
+fn a_resumed_run_reaches_the_same_parameters() {
+    let root = tempfile::tempdir().expect("tmp");
+    let data = root.path().join("data");
+    one_object(&data);
+    let steps = 6;
+    let dev = || Device::flex().autodiff();
+    let straight_dir = root.path().join("straight");
+    let mut straight =
+        Trainer::new(config(steps), &data, &straight_dir, false, None, dev()).expect("trainer");
+    straight.run(&mut |_| {}).expect("run");
+
+    let split_dir = root.path().join("split");
+    let mut first = config(steps);
+    first.checkpoint_every = 3;
+    let mut a =
+        Trainer::new(first.clone(), &data, &split_dir, false, None, dev()).expect("trainer");
+    for _ in 0..3 {
+        a.train_step().expect("step");
+    }
+    a.save_checkpoint().expect("checkpoint");
+    drop(a); // as if killed here
+    let mut b = Trainer::new(first, &data, &split_dir, true, None, dev()).expect("resume");
+    assert_eq!(b.step, 3);
+    b.run(&mut |_| {}).expect("run");
+    let (p, q) = (parameters(&straight), parameters(&b));
+    assert_eq!(p.len(), q.len());
+    let max = p.iter().zip(&q).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+    assert_eq!(max, 0.0, "resumed parameters differ by up to {max}");
+}
