@@ -123,6 +123,12 @@ done
 for gt in "$WORK"/generated/*/gt; do
   objects+=(--object "$gt")
 done
+# A reconstruction with the bundled weights, from a generated test-split capture.
+"$ART" generate --category storage --count 1 --seed 0 --split test --views 4 --novel 0 --res 64 --sup-res 64 \
+  -o "$WORK/capture" >&2 || die "\`art generate\` (capture) failed"
+"$ART" reconstruct "$(ls -d "$WORK"/capture/*/ | head -n 1)" --mesh-res 32 -o "$WORK/reconstruction" >&2 \
+  || die "\`art reconstruct\` failed"
+objects+=(--object "$WORK/reconstruction")
 
 "$VENV/bin/python" "$SCRIPTS/interop.py" \
   --art "$ART" \

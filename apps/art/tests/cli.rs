@@ -127,3 +127,83 @@ fn image_size(p: &Path) -> (u32, u32) {
         u32::from_be_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]),
     )
 }
+
+#[test]
+fn reconstruct_a_generated_sample_with_the_bundled_weights() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let data = dir.path().join("data");
+    ok(&[
+        "generate",
+        "--category",
+        "storage",
+        "--count",
+        "1",
+        "--views",
+        "4",
+        "--novel",
+        "2",
+        "--res",
+        "64",
+        "--sup-res",
+        "64",
+        "--split",
+        "test",
+        "-o",
+        s(&data),
+    ]);
+    let sample = std::fs::read_dir(&data).expect("ls").flatten().next().expect("sample").path();
+    let out = dir.path().join("rec");
+    let printed = ok(&["reconstruct", s(&sample), "--mesh-res", "32", "--timings", "-o", s(&out)]);
+    assert!(printed.contains("forward"), "{printed}");
+    for f in [
+        "parts.json",
+        "object.urdf",
+        "object.glb",
+        "field.safetensors",
+        "timings.json",
+        "meshes/part_0.obj",
+        "meshes/part_0.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // parts.json and object.urdf agree.
+    let parts = art_core::formats::parts_json::read_parts_json(&out.join("parts.json"), true)
+        .expect("parts.json");
+    let joints = art_core::formats::urdf::read_urdf_joints(&out.join("object.urdf")).expect("urdf");
+    assert_eq!(joints.len(), parts.movable().count());
+    for ((k, _, j), u) in parts.movable().zip(&joints) {
+        assert_eq!(u.child, format!("part_{k}"));
+        assert_eq!(u.kind, Some(j.kind));
+        assert!((u.axis - j.axis.into_inner()).norm() < 1e-9 && (u.origin - j.pivot).norm() < 1e-9);
+    }
+    let gt = art_core::formats::parts_json::read_parts_json(&sample.join("gt/parts.json"), false)
+        .expect("gt");
+    assert_eq!(parts.parts.len(), gt.parts.len());
+    // And it can be scored.
+    let json = dir.path().join("metrics.json");
+    ok(&["eval", s(&out), s(&sample), "--json", s(&json)]);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("metrics");
+    assert!(
+        m["psnr"].as_f64().is_some()
+            && m["lpips"].as_f64().is_some()
+            && m["chamfer"].as_f64().is_some()
+    );
+
+    // Bad input: too many parts, a missing weights folder: errors, no output.
+    let bad = dir.path().join("bad");
+    let err = fails(&["reconstruct", s(&sample), "--parts", "99", "-o", s(&bad)]);
+    assert!(err.contains("part slots"), "{err}");
+    let err = fails(&[
+        "reconstruct",
+        s(&sample),
+        "--weights",
+        s(&dir.path().join("nope")),
+        "-o",
+        s(&bad),
+    ]);
+    assert!(err.contains("weights folder does not exist"), "{err}");
+    let err = fails(&["reconstruct", s(&dir.path().join("nocapture")), "-o", s(&bad)]);
+    assert!(err.contains("transforms.json"), "{err}");
+    assert!(!bad.exists());
+}

@@ -16,7 +16,7 @@
 //! - [`density`]: VolSDF's SDF → density;
 //! - [`composite`]: transmittance accumulation per part and the merged,
 //!   depth-sorted composite of all parts;
-//! - [`render`]: the whole thing for a batch of rays, [`render()`];
+//! - [`mod@render`]: the whole thing for a batch of rays, [`render()`];
 //! - `fused` (crate feature `fused`): the hexa-plane query as one CPU
 //!   operation with a hand-written backward, via burn's backend extensions.
 //!
