@@ -146,7 +146,8 @@ impl Capture {
     /// is a `.json` file).
     pub fn read(path: impl AsRef<Path>) -> Result<Capture> {
         let path = path.as_ref();
-        let (root, json) = if path.is_dir() {
+        let is_json_file = path.is_file() || path.extension().is_some_and(|e| e == "json");
+        let (root, json) = if !is_json_file {
             (path.to_path_buf(), path.join("transforms.json"))
         } else {
             (path.parent().map(Path::to_path_buf).unwrap_or_default(), path.to_path_buf())
