@@ -17,7 +17,8 @@ pub struct LossWeights {
     pub rgb: f64,
     /// Per-part mask (opacity) MSE (1.0).
     pub mask: f64,
-    /// Per-part LPIPS on RGB crops (0.2; 0 turns LPIPS off).
+    /// Per-part LPIPS on RGB crops (0.2). Not applied yet: the training loop
+    /// does not render image crops; `art-lpips` is ready for it.
     pub lpips: f64,
     /// Motion-type cross-entropy (0.1).
     pub motion: f64,
