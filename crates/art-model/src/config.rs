@@ -61,6 +61,13 @@ pub struct ModelConfig {
     pub plane_channels: usize,
     /// Radius r of the bounding sphere (FORMATS.md: 1).
     pub radius: f64,
+    /// Width of the DINOv2 features concatenated to every patch token's raw
+    /// features (paper: "High-level semantics"); 0 turns them off (every
+    /// preset here: no DINOv2 weights can be downloaded). ViT-S/14 gives 384.
+    /// The DINOv2 weights are not part of ART's checkpoint: they are attached
+    /// at run time with [`crate::ArtModel::attach_dino`].
+    #[serde(default)]
+    pub dino_features: usize,
 }
 
 impl Default for ModelConfig {
@@ -96,6 +103,7 @@ impl ModelConfig {
             plane_upsample: 8,
             plane_channels: 32,
             radius: 1.0,
+            dino_features: 0,
         }
     }
 
@@ -154,9 +162,10 @@ impl ModelConfig {
         self.image_size / self.patch_size
     }
 
-    /// Width of one patch's raw features: RGB + 6 Plücker channels per pixel.
+    /// Width of one patch's raw features: RGB + 6 Plücker channels per
+    /// pixel, plus the DINOv2 features where they are on.
     pub fn patch_features(&self) -> usize {
-        self.patch_size * self.patch_size * (3 + 6)
+        self.patch_size * self.patch_size * (3 + 6) + self.dino_features
     }
 
     /// Articulation head outputs: the paper's `14 + T` (centre 3, size 3,

@@ -4,8 +4,10 @@
 //! articulation head with the paper's remaps; presets, checkpoints
 //! (safetensors + config JSON) and a FLOP count.
 //!
-//! DINOv2 features (the paper's third kind of token side information) are
-//! not implemented yet; no preset uses them here.
+//! DINOv2 features (the paper's third kind of token side information): the
+//! ViT-S/14 encoder with the official Hugging Face names ([`dino`]), wired in
+//! through `ModelConfig::dino_features` and [`ArtModel::attach_dino`]; off in
+//! every preset here, since no DINOv2 weights can be downloaded.
 
 pub mod checkpoint;
 pub mod config;

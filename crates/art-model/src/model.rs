@@ -48,6 +48,10 @@ pub struct ArtModel {
     pub articulation_head: ArticulationHead,
     #[module(skip)]
     pub config: ModelConfig,
+    /// The frozen DINOv2 encoder, when the config uses its features (not
+    /// saved in ART's checkpoint; see [`ArtModel::attach_dino`]).
+    #[module(skip)]
+    pub dino: Option<crate::dino::Dinov2>,
 }
 
 impl ArtModel {
@@ -66,7 +70,21 @@ impl ArtModel {
             plane_head: PlaneHead::new(config, device),
             articulation_head: ArticulationHead::new(config, device),
             config: config.clone(),
+            dino: None,
         })
+    }
+
+    /// Attaches DINOv2 (e.g. `Dinov2::load` of the official ViT-S/14
+    /// weights); its width must be the config's `dino_features`.
+    pub fn attach_dino(&mut self, dino: crate::dino::Dinov2) -> Result<(), ModelError> {
+        if dino.config.hidden_size != self.config.dino_features {
+            return Err(ModelError::Config(format!(
+                "DINOv2 gives {} features, the model expects dino_features = {}",
+                dino.config.hidden_size, self.config.dino_features
+            )));
+        }
+        self.dino = Some(dino);
+        Ok(())
     }
 
     /// Parameter counts by component: image encoder, part slots, cross
@@ -121,7 +139,22 @@ impl ArtModel {
             )));
         }
         let device = self.slots.device();
-        let mut image = self.encoder.forward(views, cfg, &device);
+        let dino = if cfg.dino_features > 0 {
+            let dino = self.dino.as_ref().ok_or_else(|| {
+                ModelError::Input("the config uses DINOv2 features, but no DINOv2 is attached (ArtModel::attach_dino)".into())
+            })?;
+            let flat: Vec<f32> = views.iter().flat_map(|v| v.rgb.iter().copied()).collect();
+            let rgb = Tensor::<4>::from_data(
+                burn::tensor::TensorData::new(flat, [views.len(), 3, s, s]),
+                &device,
+            );
+            let p = cfg.patches_per_side();
+            let f = dino.image_features(rgb, p)?;
+            Some(f.reshape([views.len() * p * p, cfg.dino_features]).detach())
+        } else {
+            None
+        };
+        let mut image = self.encoder.forward_with(views, dino, cfg, &device);
         // Keep the first P slots (paper: "we simply keep the first P slots").
         let t = cfg.tokens_per_slot();
         let mut part_tokens = self.slots.val().narrow(0, 0, parts).reshape([1, parts * t, cfg.dim]);

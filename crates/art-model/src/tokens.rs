@@ -49,7 +49,7 @@ pub fn patch_features(views: &[View], cfg: &ModelConfig) -> Vec<f32> {
     let s = cfg.image_size;
     let ps = cfg.patch_size;
     let p = cfg.patches_per_side();
-    let feat = cfg.patch_features();
+    let feat = cfg.patch_features() - cfg.dino_features;
     let mut out = vec![0.0f32; views.len() * p * p * feat];
     for (vi, view) in views.iter().enumerate() {
         let rays = plucker_rays(&view.camera, s, s);
@@ -94,14 +94,24 @@ impl ImageEncoder {
         }
     }
 
-    /// Image tokens `[1, views · p², dim]` for the given views.
-    pub fn forward(&self, views: &[View], cfg: &ModelConfig, device: &Device) -> Tensor<3> {
+    /// Image tokens `[1, views · p², dim]` for the given views, with the
+    /// DINOv2 features `[views · p², dino_features]` concatenated to the raw
+    /// patch features where the config has them.
+    pub fn forward_with(
+        &self,
+        views: &[View],
+        dino: Option<Tensor<2>>,
+        cfg: &ModelConfig,
+        device: &Device,
+    ) -> Tensor<3> {
         let p2 = cfg.patches_per_side() * cfg.patches_per_side();
         let n = views.len() * p2;
-        let feats = Tensor::<2>::from_data(
-            TensorData::new(patch_features(views, cfg), [n, cfg.patch_features()]),
-            device,
-        );
+        let raw = cfg.patch_features() - cfg.dino_features;
+        let mut feats =
+            Tensor::<2>::from_data(TensorData::new(patch_features(views, cfg), [n, raw]), device);
+        if let Some(d) = dino {
+            feats = Tensor::cat(vec![feats, d], 1);
+        }
         let x = self.fc2.forward(gelu(self.fc1.forward(feats)));
         // One stage index per token.
         let stage_ids: Vec<i64> =
@@ -110,6 +120,11 @@ impl ImageEncoder {
             Tensor::<1, burn::tensor::Int>::from_data(TensorData::new(stage_ids, [n]), device);
         let e = self.stage_embedding.val().select(0, ids);
         (x + e).unsqueeze_dim(0)
+    }
+
+    /// Image tokens without DINOv2 features (see [`Self::forward_with`]).
+    pub fn forward(&self, views: &[View], cfg: &ModelConfig, device: &Device) -> Tensor<3> {
+        self.forward_with(views, None, cfg, device)
     }
 }
 

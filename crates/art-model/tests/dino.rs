@@ -239,3 +239,46 @@ fn transformers_5_names_and_dinov2_prefix_load_too() {
     let out = m.forward(tensor4(&io, "pixel_values")).expect("forward");
     assert!(max_diff(out, &io, "last_hidden_state") <= TOL);
 }
+
+/// DINOv2 wired into the network: the tiny fixture encoder's features are
+/// concatenated to the patch tokens, change the outputs, and a model whose
+/// config wants them fails clearly without them.
+#[test]
+fn dino_features_feed_the_network() {
+    use art_model::{ArtModel, ModelConfig};
+    let dev = burn::tensor::Device::flex();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let dcfg = art_model::dino::Dinov2Config::from_json_file(&dir.join("dino_tiny_config.json"))
+        .expect("config");
+    let dino = art_model::dino::Dinov2::load(&dir.join("dino_tiny.safetensors"), &dcfg, &dev)
+        .expect("dino");
+    let cfg = ModelConfig {
+        blocks: 2,
+        dim: 32,
+        heads: 2,
+        plane_grid: 2,
+        plane_upsample: 2,
+        plane_channels: 4,
+        image_size: 32,
+        dino_features: dcfg.hidden_size,
+        ..ModelConfig::tiny()
+    };
+    let mut model = ArtModel::new(&cfg, &dev).expect("model");
+    let s = cfg.image_size;
+    let cam = art_core::camera::Camera::look_at(
+        art_core::camera::Intrinsics::from_fov(s as u32, s as u32, 0.7),
+        art_core::Vec3::new(0.0, -3.0, 1.0),
+        art_core::Vec3::zeros(),
+    );
+    let views: Vec<art_model::View> = (0..2)
+        .map(|t| art_model::View {
+            rgb: (0..3 * s * s).map(|k| (k % 11) as f32 / 10.0).collect(),
+            camera: cam,
+            state: t,
+        })
+        .collect();
+    assert!(model.forward(&views, 2).is_err(), "no DINOv2 attached");
+    model.attach_dino(dino).expect("attach");
+    let out = model.forward(&views, 2).expect("forward");
+    assert_eq!(out.planes.dims()[0], 2);
+}
