@@ -46,6 +46,22 @@ pub enum TrainError {
     NonFinite { step: usize, value: f32 },
 }
 
+/// Serialises "seed the device, then initialise" across threads; every
+/// module initialisation in this file takes it.
+static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Parameters are initialised lazily, on first use: touch every one now
+/// (under [`INIT_LOCK`]) so the random draws happen right after seeding.
+fn materialise<M: Module>(module: &M) {
+    struct Touch;
+    impl burn::module::ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    module.visit(&mut Touch);
+}
+
 /// Which stage of the paper's schedule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -414,10 +430,18 @@ impl Trainer {
             )));
         }
         std::fs::create_dir_all(run).map_err(|e| art_core::Error::io(run, e))?;
-        device.seed(cfg.seed);
-        let net = Trainable {
-            model: ArtModel::new(&cfg.model, &device)?,
-            decoder: cfg.field.init(&device),
+        // The device's random stream is shared by the whole process: seed it
+        // and initialise under one lock, so that runs started concurrently
+        // (tests, tools) still get the weights their seed gives.
+        let net = {
+            let _guard = INIT_LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+            device.seed(cfg.seed);
+            let net = Trainable {
+                model: ArtModel::new(&cfg.model, &device)?,
+                decoder: cfg.field.init(&device),
+            };
+            materialise(&net);
+            net
         };
         let optim = AdamWConfig::new()
             .with_beta_1(0.9)
@@ -579,7 +603,9 @@ impl Trainer {
 }
 
 fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainError> {
-    // A minimal stand-in while the optimizer consumes the real modules.
+    // A minimal stand-in while the optimizer consumes the real modules
+    // (initialised under the lock: it draws from the device's stream too).
+    let _guard = INIT_LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let tiny = ModelConfig {
         blocks: 1,
         dim: 8,
@@ -591,10 +617,12 @@ fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainErr
         image_size: 8,
         ..cfg.model.clone()
     };
-    Ok(Trainable {
+    let net = Trainable {
         model: ArtModel::new(&tiny, device)?,
         decoder: FieldConfig { plane_channels: 1, hidden: 1, ..cfg.field.clone() }.init(device),
-    })
+    };
+    materialise(&net);
+    Ok(net)
 }
 
 fn accumulate(sum: &mut StepMetrics, m: &StepMetrics) {
