@@ -66,6 +66,29 @@ enum Command {
         #[arg(short, long)]
         out: PathBuf,
     },
+    /// Render a reconstruction (or any object folder with parts.json and
+    /// meshes) posed at a state's values or explicit values, from the cameras
+    /// of a transforms.json, with the generator's rasteriser.
+    Render {
+        /// Object folder (parts.json, meshes/).
+        object: PathBuf,
+        /// Pose at the predicted values of this state.
+        #[arg(long, conflicts_with = "values")]
+        state: Option<usize>,
+        /// Pose at these values, one per movable part in part order.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        values: Option<Vec<f64>>,
+        /// Cameras: a transforms.json (its images need not exist).
+        #[arg(long)]
+        cameras: PathBuf,
+        /// Also write animation.gif: the first camera, every joint from its
+        /// first to its last state value and back.
+        #[arg(long)]
+        gif: bool,
+        /// Output folder (written atomically): view_K.png per camera.
+        #[arg(short, long)]
+        out: PathBuf,
+    },
     /// Train ART on a generated dataset (or continue a run with --resume).
     Train(TrainArgs),
     /// Score a reconstruction against a dataset sample with the paper's
@@ -207,6 +230,9 @@ fn main() -> Result<()> {
         Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
         Command::Generate(args) => generate(args)?,
         Command::Train(args) => train(args)?,
+        Command::Render { object, state, values, cameras, gif, out } => {
+            render(object, state, values, cameras, gif, out)?
+        }
         Command::Reconstruct { capture, parts, weights, mesh_res, timings, out } => {
             reconstruct(capture, parts, weights, mesh_res, timings, out)?
         }
@@ -467,5 +493,104 @@ fn reconstruct(
             t.read, t.preprocess, t.forward, t.mesh, t.export
         );
     }
+    Ok(())
+}
+
+fn render(
+    object: PathBuf,
+    state: Option<usize>,
+    values: Option<Vec<f64>>,
+    cameras: PathBuf,
+    gif: bool,
+    out: PathBuf,
+) -> Result<()> {
+    use art_raster::{MeshInstance, RenderSettings, Renderer};
+    let obj = parts_json::read_parts_json(&object.join("parts.json"), true)?;
+    let movable = obj.movable().count();
+    let per_part: Vec<f64> = match (values, state) {
+        (Some(v), _) => {
+            if v.len() != movable || v.iter().any(|x| !x.is_finite()) {
+                bail!(
+                    "--values: expected {movable} finite values (one per movable part), got {v:?}"
+                );
+            }
+            let mut it = v.into_iter();
+            obj.parts
+                .iter()
+                .map(|p| if p.joint.is_some() { it.next().unwrap_or(0.0) } else { 0.0 })
+                .collect()
+        }
+        (None, Some(t)) if t < obj.state_count() => obj.values_at_state(t),
+        (None, Some(t)) => bail!("--state {t}: the object has {} states", obj.state_count()),
+        (None, None) => bail!("give --state or --values"),
+    };
+    let cams = art_core::formats::capture::read_cameras(&cameras)?;
+    let background = {
+        let text = std::fs::read_to_string(if cameras.is_dir() {
+            cameras.join("transforms.json")
+        } else {
+            cameras.clone()
+        })?;
+        let v: serde_json::Value = serde_json::from_str(&text)?;
+        v["background"].as_array().map_or([1.0f32; 3], |b| {
+            std::array::from_fn(|k| b.get(k).and_then(|x| x.as_f64()).unwrap_or(1.0) as f32)
+        })
+    };
+    let settings = RenderSettings { background, ..Default::default() };
+    let pose = |vals: &[f64]| -> Vec<MeshInstance<'_>> {
+        obj.parts
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| {
+                p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(vals[k]), k as u8))
+            })
+            .collect()
+    };
+    let dir = art_core::atomic::AtomicDir::create(&out)?;
+    let mut renderer = Renderer::new();
+    let instances = pose(&per_part);
+    for (i, (cam, _)) in cams.iter().enumerate() {
+        let r = renderer.render(&instances, cam, &settings);
+        std::fs::write(dir.path().join(format!("view_{i}.png")), r.rgb_png()?)?;
+    }
+    if gif {
+        let (cam, _) = cams[0];
+        let t = obj.state_count().max(1);
+        let frames = 24usize;
+        let file = std::fs::File::create(dir.path().join("animation.gif"))?;
+        let mut enc = image::codecs::gif::GifEncoder::new(file);
+        enc.set_repeat(image::codecs::gif::Repeat::Infinite)?;
+        for f in 0..frames {
+            // closed → open → closed
+            let a = if f < frames / 2 {
+                f as f64 / (frames / 2 - 1) as f64
+            } else {
+                (frames - 1 - f) as f64 / (frames / 2 - 1) as f64
+            };
+            let vals: Vec<f64> = obj
+                .parts
+                .iter()
+                .map(|p| p.values[0] + (p.values[t - 1] - p.values[0]) * a)
+                .collect();
+            let r = renderer.render(&pose(&vals), &cam, &settings);
+            let rgba: Vec<u8> =
+                r.rgb8().chunks_exact(3).flat_map(|c| [c[0], c[1], c[2], 255]).collect();
+            let img =
+                image::RgbaImage::from_raw(r.width, r.height, rgba).context("frame buffer")?;
+            enc.encode_frame(image::Frame::from_parts(
+                img,
+                0,
+                0,
+                image::Delay::from_numer_denom_ms(80, 1),
+            ))?;
+        }
+    }
+    dir.commit()?;
+    println!(
+        "wrote {} ({} views{})",
+        out.display(),
+        cams.len(),
+        if gif { " + animation.gif" } else { "" }
+    );
     Ok(())
 }

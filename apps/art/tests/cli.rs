@@ -190,6 +190,49 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
             && m["chamfer"].as_f64().is_some()
     );
 
+    // `art render`: the ground truth rendered from the novel cameras is the
+    // generator's own novel image, byte for byte; a reconstruction animates.
+    let novel = sample.join("novel/transforms.json");
+    let gt_render = dir.path().join("gt_render");
+    ok(&[
+        "render",
+        s(&sample.join("gt")),
+        "--state",
+        "1",
+        "--cameras",
+        s(&novel),
+        "-o",
+        s(&gt_render),
+    ]);
+    assert_eq!(
+        std::fs::read(gt_render.join("view_2.png")).expect("render"),
+        std::fs::read(sample.join("novel/images/s1_v0.png")).expect("novel")
+    );
+    let rec_render = dir.path().join("rec_render");
+    ok(&[
+        "render",
+        s(&out),
+        "--values",
+        &vec!["0.1"; parts.movable().count()].join(","),
+        "--cameras",
+        s(&novel),
+        "--gif",
+        "-o",
+        s(&rec_render),
+    ]);
+    assert!(rec_render.join("animation.gif").is_file() && rec_render.join("view_0.png").is_file());
+    let err = fails(&[
+        "render",
+        s(&out),
+        "--values",
+        "1,2,3,4,5,6,7,8,9",
+        "--cameras",
+        s(&novel),
+        "-o",
+        s(&dir.path().join("r2")),
+    ]);
+    assert!(err.contains("--values"), "{err}");
+
     // Bad input: too many parts, a missing weights folder: errors, no output.
     let bad = dir.path().join("bad");
     let err = fails(&["reconstruct", s(&sample), "--parts", "99", "-o", s(&bad)]);

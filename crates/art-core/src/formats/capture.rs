@@ -195,45 +195,8 @@ impl Capture {
         let mut frames = Vec::with_capacity(file.frames.len());
         for (i, f) in file.frames.iter().enumerate() {
             let field = |name: &str| format!("frames[{i}].{name}");
-            let world_from_camera = rigid_from_matrix(&f.transform_matrix)
-                .map_err(|m| bad(field("transform_matrix"), m))?;
-            let pick = |own: Option<f64>, top: Option<f64>, name: &str| -> Result<f64> {
-                let v = own.or(top).ok_or_else(|| {
-                    bad(field(name), format!("missing (neither in the frame nor at the top level)"))
-                })?;
-                if !v.is_finite() {
-                    return Err(bad(field(name), "not a finite number".into()));
-                }
-                Ok(v)
-            };
-            let w = f.w.or(file.w).ok_or_else(|| {
-                bad(field("w"), "missing (neither in the frame nor at the top level)".into())
-            })?;
-            let h = f.h.or(file.h).ok_or_else(|| {
-                bad(field("h"), "missing (neither in the frame nor at the top level)".into())
-            })?;
-            let fl_from_angle = file.camera_angle_x.map(|a| 0.5 * w as f64 / (0.5 * a).tan());
-            let fl_x = pick(f.fl_x, file.fl_x.or(fl_from_angle), "fl_x")?;
-            let fl_y =
-                pick(f.fl_y, file.fl_y, "fl_y").or_else(|_| pick(None, Some(fl_x), "fl_y"))?;
-            let cx = pick(f.cx, file.cx, "cx").unwrap_or(w as f64 * 0.5);
-            let cy = pick(f.cy, file.cy, "cy").unwrap_or(h as f64 * 0.5);
-            if fl_x <= 0.0 || fl_y <= 0.0 {
-                return Err(bad(
-                    field("fl_x"),
-                    format!("focal lengths must be positive, got ({fl_x}, {fl_y})"),
-                ));
-            }
-            let state = match f.state {
-                None => 0,
-                Some(s) if s >= 0 => s as usize,
-                Some(s) => {
-                    return Err(bad(
-                        field("state"),
-                        format!("must be a 0-based state index, got {s}"),
-                    ))
-                }
-            };
+            let (camera, state) = frame_camera(&file, i, json)?;
+            let (w, h) = (camera.intrinsics.width, camera.intrinsics.height);
             let image = resolve(i, "file_path", &f.file_path)?;
             check_size(&image, w, h, json, &field("file_path"))?;
             let mask = match &f.mask_path {
@@ -254,18 +217,7 @@ impl Capture {
             let depth = f.depth_path.as_ref().map(|p| resolve(i, "depth_path", p)).transpose()?;
             let partmask =
                 f.partmask_path.as_ref().map(|p| resolve(i, "partmask_path", p)).transpose()?;
-            frames.push(CaptureFrame {
-                image,
-                mask,
-                state,
-                camera: Camera {
-                    intrinsics: Intrinsics { fl_x, fl_y, cx, cy, width: w, height: h },
-                    world_from_camera,
-                },
-                part_images,
-                depth,
-                partmask,
-            });
+            frames.push(CaptureFrame { image, mask, state, camera, part_images, depth, partmask });
         }
         let state_count = frames.iter().map(|f| f.state).max().map_or(0, |m| m + 1);
         for t in 0..state_count {
@@ -316,6 +268,68 @@ impl Capture {
         };
         Ok(FrameImage { width: w, height: h, rgb, mask })
     }
+}
+
+/// The camera and state of frame `i` of a parsed `transforms.json` (a frame's
+/// own intrinsics win over the top level), checked: rigid matrix, finite
+/// positive focal lengths, a 0-based state.
+fn frame_camera(file: &TransformsFile, i: usize, json: &Path) -> Result<(Camera, usize)> {
+    let bad = |field: String, msg: String| Error::field(json, field, msg);
+    let f = &file.frames[i];
+    let field = |name: &str| format!("frames[{i}].{name}");
+    let world_from_camera =
+        rigid_from_matrix(&f.transform_matrix).map_err(|m| bad(field("transform_matrix"), m))?;
+    let pick = |own: Option<f64>, top: Option<f64>, name: &str| -> Result<f64> {
+        let v = own.or(top).ok_or_else(|| {
+            bad(field(name), format!("missing (neither in the frame nor at the top level)"))
+        })?;
+        if !v.is_finite() {
+            return Err(bad(field(name), "not a finite number".into()));
+        }
+        Ok(v)
+    };
+    let w = f.w.or(file.w).ok_or_else(|| {
+        bad(field("w"), "missing (neither in the frame nor at the top level)".into())
+    })?;
+    let h = f.h.or(file.h).ok_or_else(|| {
+        bad(field("h"), "missing (neither in the frame nor at the top level)".into())
+    })?;
+    let fl_from_angle = file.camera_angle_x.map(|a| 0.5 * w as f64 / (0.5 * a).tan());
+    let fl_x = pick(f.fl_x, file.fl_x.or(fl_from_angle), "fl_x")?;
+    let fl_y = pick(f.fl_y, file.fl_y, "fl_y").or_else(|_| pick(None, Some(fl_x), "fl_y"))?;
+    let cx = pick(f.cx, file.cx, "cx").unwrap_or(w as f64 * 0.5);
+    let cy = pick(f.cy, file.cy, "cy").unwrap_or(h as f64 * 0.5);
+    if fl_x <= 0.0 || fl_y <= 0.0 {
+        return Err(bad(
+            field("fl_x"),
+            format!("focal lengths must be positive, got ({fl_x}, {fl_y})"),
+        ));
+    }
+    let state = match f.state {
+        None => 0,
+        Some(s) if s >= 0 => s as usize,
+        Some(s) => {
+            return Err(bad(field("state"), format!("must be a 0-based state index, got {s}")))
+        }
+    };
+    Ok((
+        Camera {
+            intrinsics: Intrinsics { fl_x, fl_y, cx, cy, width: w, height: h },
+            world_from_camera,
+        },
+        state,
+    ))
+}
+
+/// Only the cameras and states of a `transforms.json` (for rendering from
+/// any cameras: the images it names need not exist).
+pub fn read_cameras(path: &Path) -> Result<Vec<(Camera, usize)>> {
+    let json = if path.is_dir() { path.join("transforms.json") } else { path.to_path_buf() };
+    let file: TransformsFile = read_json_fields(&json)?;
+    if file.frames.is_empty() {
+        return Err(Error::field(&json, "frames", "needs at least one frame"));
+    }
+    (0..file.frames.len()).map(|i| frame_camera(&file, i, &json)).collect()
 }
 
 fn check_size(image: &Path, w: u32, h: u32, json: &Path, field: &str) -> Result<()> {
