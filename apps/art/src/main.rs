@@ -265,32 +265,7 @@ fn pose(
     out: PathBuf,
 ) -> Result<()> {
     let obj = parts_json::read_parts_json(&object.join("parts.json"), true)?;
-    let movable = obj.movable().count();
-    let per_part: Vec<f64> = match (values, state) {
-        (Some(v), _) => {
-            if v.len() != movable {
-                bail!(
-                    "--values has {} entries, but the object has {movable} movable parts",
-                    v.len()
-                );
-            }
-            if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
-                bail!("--values: {bad} is not a finite number");
-            }
-            std::iter::once(0.0).chain(v).collect()
-        }
-        (None, Some(t)) => {
-            if t >= obj.state_count() {
-                bail!(
-                    "--state {t}: the object has {} states (0..{})",
-                    obj.state_count(),
-                    obj.state_count()
-                );
-            }
-            obj.values_at_state(t)
-        }
-        (None, None) => bail!("give --values or --state"),
-    };
+    let per_part = per_part_values(&obj, values, state)?;
     let dir = art_core::atomic::AtomicDir::create(&out)?;
     for (k, (part, v)) in obj.parts.iter().zip(&per_part).enumerate() {
         if let Some(m) = part.posed_mesh(*v) {
@@ -506,24 +481,7 @@ fn render(
 ) -> Result<()> {
     use art_raster::{MeshInstance, RenderSettings, Renderer};
     let obj = parts_json::read_parts_json(&object.join("parts.json"), true)?;
-    let movable = obj.movable().count();
-    let per_part: Vec<f64> = match (values, state) {
-        (Some(v), _) => {
-            if v.len() != movable || v.iter().any(|x| !x.is_finite()) {
-                bail!(
-                    "--values: expected {movable} finite values (one per movable part), got {v:?}"
-                );
-            }
-            let mut it = v.into_iter();
-            obj.parts
-                .iter()
-                .map(|p| if p.joint.is_some() { it.next().unwrap_or(0.0) } else { 0.0 })
-                .collect()
-        }
-        (None, Some(t)) if t < obj.state_count() => obj.values_at_state(t),
-        (None, Some(t)) => bail!("--state {t}: the object has {} states", obj.state_count()),
-        (None, None) => bail!("give --state or --values"),
-    };
+    let per_part = per_part_values(&obj, values, state)?;
     let cams = art_core::formats::capture::read_cameras(&cameras)?;
     let background = {
         let text = std::fs::read_to_string(if cameras.is_dir() {
@@ -593,4 +551,40 @@ fn render(
         if gif { " + animation.gif" } else { "" }
     );
     Ok(())
+}
+
+/// Every part's motion value from `--values` (one per movable part, in part
+/// order) or `--state` (the object's stored values of that state).
+fn per_part_values(
+    obj: &art_core::ArticulatedObject,
+    values: Option<Vec<f64>>,
+    state: Option<usize>,
+) -> Result<Vec<f64>> {
+    let movable = obj.movable().count();
+    match (values, state) {
+        (Some(v), _) => {
+            if v.len() != movable {
+                bail!(
+                    "--values has {} entries, but the object has {movable} movable parts",
+                    v.len()
+                );
+            }
+            if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
+                bail!("--values: {bad} is not a finite number");
+            }
+            let mut it = v.into_iter();
+            Ok(obj
+                .parts
+                .iter()
+                .map(|p| if p.joint.is_some() { it.next().unwrap_or(0.0) } else { 0.0 })
+                .collect())
+        }
+        (None, Some(t)) if t < obj.state_count() => Ok(obj.values_at_state(t)),
+        (None, Some(t)) => bail!(
+            "--state {t}: the object has {} states (0..{})",
+            obj.state_count(),
+            obj.state_count()
+        ),
+        (None, None) => bail!("give --values or --state"),
+    }
 }
