@@ -261,6 +261,17 @@ pub fn query_hexaplanes(planes: Tensor<5>, x_hat: Tensor<3>) -> Tensor<3> {
     query_hexaplanes_flat(planes, x_hat.reshape([p * m, 3]), part).reshape([p, m, 3 * c])
 }
 
+/// The planes `[P, 6, C, R, R]` as a channel-last texel table
+/// `[P·6·R·R, C]` (row `((p·6 + plane)·R + row)·R + column`), with the
+/// planes' dimensions; shared by the gather and the fused samplers.
+pub(crate) fn texel_table(planes: Tensor<5>) -> (Tensor<2>, [usize; 5]) {
+    let dims = planes.dims();
+    let [p, six, c, rh, rw] = dims;
+    assert_eq!(six, 6, "planes must be [P, 6, C, R, R]");
+    assert!(rh >= 2 && rw >= 2, "planes must be at least 2 × 2");
+    (planes.permute([0, 1, 3, 4, 2]).reshape([p * 6 * rh * rw, c]), dims)
+}
+
 /// [`query_hexaplanes`] for a flat list of `K` points `x̂ [K, 3]`, each with
 /// the index of its part `part [K]` (so different parts may have different
 /// numbers of points, e.g. only the rays that meet their box) → `[K, 3C]`.
@@ -269,12 +280,8 @@ pub fn query_hexaplanes_flat(
     x_hat: Tensor<2>,
     part: Tensor<1, Int>,
 ) -> Tensor<2> {
-    let [p, six, c, rh, rw] = planes.dims();
-    assert_eq!(six, 6, "planes must be [P, 6, C, R, R]");
-    assert!(rh >= 2 && rw >= 2, "planes must be at least 2 × 2");
+    let (table, [_, _, c, rh, rw]) = texel_table(planes);
     let [k, _] = x_hat.dims();
-    // texel table [(P·6·R·R), C]: row ((p·6 + plane)·R + row)·R + column
-    let table = planes.permute([0, 1, 3, 4, 2]).reshape([p * 6 * rh * rw, c]);
     let coord = |i: usize| x_hat.clone().narrow(1, i, 1); // [K, 1]
     let (x, y, z) = (coord(0), coord(1), coord(2));
     // per pair (columns xy, yz, xz): u, v and the split coordinate, [K, 3]

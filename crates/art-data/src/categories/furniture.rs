@@ -211,6 +211,18 @@ pub(crate) fn body(
     }
 }
 
+/// Four square legs of side `t` under the corners of a `w × d` body that
+/// stands on `z0`.
+fn add_legs(base: &mut PartBuilder, w: f64, d: f64, z0: f64, t: f64, color: [f32; 3]) {
+    for (x, y) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
+        let (cx, cy) = (x * (0.5 * w - t), y * (0.5 * d - t));
+        base.flat_box(
+            &aabb([cx - 0.5 * t, cy - 0.5 * t, 0.0], [cx + 0.5 * t, cy + 0.5 * t, z0 + 0.001]),
+            color,
+        );
+    }
+}
+
 fn handle_color(rng: &mut impl Rng) -> [f32; 3] {
     let g = pick(rng, &[0.15f32, 0.3, 0.7, 0.85]);
     [g, g, g * 1.02]
@@ -233,14 +245,7 @@ pub(crate) fn drawer_cabinet(rng: &mut impl Rng) -> RawObject {
         (0..=rows).map(|r| z0 + wall + (h - 2.0 * wall) * r as f64 / rows as f64).collect();
     body(&mut base, w, d, z0, h, wall, &row_z[1..rows]);
     if legs {
-        let t = 0.04;
-        for (x, y) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
-            let (cx, cy) = (x * (0.5 * w - t), y * (0.5 * d - t));
-            base.flat_box(
-                &aabb([cx - 0.5 * t, cy - 0.5 * t, 0.0], [cx + 0.5 * t, cy + 0.5 * t, z0 + 0.001]),
-                [0.2; 3],
-            );
-        }
+        add_legs(&mut base, w, d, z0, 0.04, [0.2; 3]);
     }
     let style = pick(rng, &[FrontStyle::Flat, FrontStyle::Framed]);
     let handle = pick(rng, &[HandleStyle::Bar, HandleStyle::Knob, HandleStyle::Strip]);
@@ -459,13 +464,7 @@ pub(crate) fn storage(rng: &mut impl Rng) -> RawObject {
     }
     if legs {
         let t = rng.random_range(0.03..0.06);
-        for (x, y) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
-            let (cx, cy) = (x * (0.5 * w - t), y * (0.5 * d - t));
-            base.flat_box(
-                &aabb([cx - 0.5 * t, cy - 0.5 * t, 0.0], [cx + 0.5 * t, cy + 0.5 * t, z0 + 0.001]),
-                hc,
-            );
-        }
+        add_legs(&mut base, w, d, z0, t, hc);
     }
     let mut parts = vec![RawPart { name: "base".into(), mesh: base.finish(), joint: None }];
     parts.extend(movable);

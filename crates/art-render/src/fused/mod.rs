@@ -190,10 +190,7 @@ pub fn query_hexaplanes_flat_fused(
     x_hat: Tensor<2>,
     part: Tensor<1, Int>,
 ) -> Tensor<2> {
-    let [p, six, c, rh, rw] = planes.dims();
-    assert_eq!(six, 6, "planes must be [P, 6, C, R, R]");
-    assert!(rh >= 2 && rw >= 2, "planes must be at least 2 × 2");
-    let table = planes.permute([0, 1, 3, 4, 2]).reshape([p * 6 * rh * rw, c]);
+    let (table, [_, _, _, rh, rw]) = crate::field::texel_table(planes);
     let out = <Dispatch as FusedHexaPlaneOps>::fused_hexaplane_query(
         table.into_dispatch(),
         x_hat.into_dispatch(),
