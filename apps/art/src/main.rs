@@ -1,6 +1,8 @@
 //! `art`: the command line of ART, the Articulated Reconstruction Transformer.
 //! Thin by design: it parses arguments, calls the libraries, reports.
 
+mod benchmark;
+
 use anyhow::{bail, Context, Result};
 use art_core::formats::{obj, parts_json, write_object_folder};
 use clap::{Parser, Subcommand};
@@ -68,9 +70,10 @@ enum Command {
     },
     /// Render a reconstruction (or any object folder with parts.json and
     /// meshes) posed at a state's values or explicit values, from the cameras
-    /// of a transforms.json, with the generator's rasteriser.
+    /// of a transforms.json, with the generator's rasteriser (or, with
+    /// --field, the reconstruction's fields with the volume renderer).
     Render {
-        /// Object folder (parts.json, meshes/).
+        /// Object folder (parts.json, meshes/; with --field, field.safetensors).
         object: PathBuf,
         /// Pose at the predicted values of this state.
         #[arg(long, conflicts_with = "values")]
@@ -81,8 +84,13 @@ enum Command {
         /// Cameras: a transforms.json (its images need not exist).
         #[arg(long)]
         cameras: PathBuf,
+        /// Volume-render the reconstruction's field.safetensors (the
+        /// predicted SDF and colour fields, all parts composited) with the
+        /// differentiable renderer instead of rasterising the meshes.
+        #[arg(long)]
+        field: bool,
         /// Also write animation.gif: the first camera, every joint from its
-        /// first to its last state value and back.
+        /// first to its last state value and back (with --field too).
         #[arg(long)]
         gif: bool,
         /// Output folder (written atomically): view_K.png per camera.
@@ -102,6 +110,9 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Reconstruct and score every sample of a dataset split, beside the
+    /// mean-prior baseline: OUT/metrics.jsonl, OUT/report.md, OUT/*.png.
+    Benchmark(benchmark::BenchmarkArgs),
     /// Print a model preset's parameter count and forward FLOPs per component.
     ModelInfo {
         /// paper, small or tiny.
@@ -146,7 +157,7 @@ struct TrainArgs {
     /// pretrain (static objects: rendering + box losses) or articulated (all losses).
     #[arg(long, default_value = "articulated")]
     stage: String,
-    /// Start from these model weights (e.g. a pre-training checkpoint's model.safetensors).
+    /// Start from these model weights (a pre-training checkpoint's model.safetensors; the decoder.safetensors beside it is loaded too).
     #[arg(long)]
     init: Option<PathBuf>,
     /// Continue the run in --out from its last checkpoint.
@@ -164,6 +175,16 @@ struct TrainArgs {
     /// Checkpoint every this many steps.
     #[arg(long, default_value_t = 100)]
     checkpoint_every: usize,
+    /// Write a validation grid (RUN/val/step_N.png) every this many steps (0: never).
+    #[arg(long, default_value_t = 500)]
+    val_every: usize,
+    /// Sample folder for the validation grids (default: the first training sample).
+    #[arg(long)]
+    val: Option<PathBuf>,
+    /// Loss weights to change, e.g. `motion=0.5,bbox=2` (names: rgb, mask,
+    /// lpips, motion, bbox, axis, pivot, dynamics, existence).
+    #[arg(long, value_delimiter = ',')]
+    loss_weights: Vec<String>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// cpu (burn's flex backend). GPU (wgpu) is not built in yet.
@@ -230,8 +251,8 @@ fn main() -> Result<()> {
         Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
         Command::Generate(args) => generate(args)?,
         Command::Train(args) => train(args)?,
-        Command::Render { object, state, values, cameras, gif, out } => {
-            render(object, state, values, cameras, gif, out)?
+        Command::Render { object, state, values, cameras, field, gif, out } => {
+            render(object, state, values, cameras, field, gif, out)?
         }
         Command::Reconstruct { capture, parts, weights, mesh_res, timings, out } => {
             reconstruct(capture, parts, weights, mesh_res, timings, out)?
@@ -249,6 +270,7 @@ fn main() -> Result<()> {
                 art_eval::write_metrics_json(&m, &j)?;
             }
         }
+        Command::Benchmark(args) => benchmark::benchmark(args, &default_weights())?,
         Command::ModelInfo { preset, views, parts } => model_info(&preset, views, parts)?,
         Command::Preview { dataset, out, tile, limit } => {
             let n = art_data::preview::write_contact_sheet(&dataset, &out, tile, limit)?;
@@ -400,8 +422,21 @@ fn train(a: TrainArgs) -> Result<()> {
     cfg.lr = a.lr;
     cfg.seed = a.seed;
     cfg.checkpoint_every = a.checkpoint_every.max(1);
+    cfg.val_every = a.val_every;
+    for kv in &a.loss_weights {
+        let (name, value) = kv
+            .split_once('=')
+            .with_context(|| format!("--loss-weights: expected name=value, got `{kv}`"))?;
+        let value: f64 = value
+            .parse()
+            .with_context(|| format!("--loss-weights: `{value}` in `{kv}` is not a number"))?;
+        cfg.weights.set(name.trim(), value).map_err(|e| anyhow::anyhow!("--loss-weights: {e}"))?;
+    }
     let device = burn::tensor::Device::flex().autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;
+    if let Some(v) = a.val {
+        trainer.set_validation_sample(v);
+    }
     let bar = indicatif::ProgressBar::new(a.steps as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -476,11 +511,11 @@ fn render(
     state: Option<usize>,
     values: Option<Vec<f64>>,
     cameras: PathBuf,
+    field: bool,
     gif: bool,
     out: PathBuf,
 ) -> Result<()> {
-    use art_raster::{MeshInstance, RenderSettings, Renderer};
-    let obj = parts_json::read_parts_json(&object.join("parts.json"), true)?;
+    let obj = parts_json::read_parts_json(&object.join("parts.json"), !field)?;
     let per_part = per_part_values(&obj, values, state)?;
     let cams = art_core::formats::capture::read_cameras(&cameras)?;
     let background = {
@@ -494,54 +529,15 @@ fn render(
             std::array::from_fn(|k| b.get(k).and_then(|x| x.as_f64()).unwrap_or(1.0) as f32)
         })
     };
-    let settings = RenderSettings { background, ..Default::default() };
-    let pose = |vals: &[f64]| -> Vec<MeshInstance<'_>> {
-        obj.parts
-            .iter()
-            .enumerate()
-            .filter_map(|(k, p)| {
-                p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(vals[k]), k as u8))
-            })
-            .collect()
-    };
+    let mut view =
+        if field { field_views(&object, &obj, background)? } else { mesh_views(&obj, background) };
     let dir = art_core::atomic::AtomicDir::create(&out)?;
-    let mut renderer = Renderer::new();
-    let instances = pose(&per_part);
     for (i, (cam, _)) in cams.iter().enumerate() {
-        let r = renderer.render(&instances, cam, &settings);
+        let r = view(cam, &per_part)?;
         std::fs::write(dir.path().join(format!("view_{i}.png")), r.rgb_png()?)?;
     }
     if gif {
-        let (cam, _) = cams[0];
-        let t = obj.state_count().max(1);
-        let frames = 24usize;
-        let file = std::fs::File::create(dir.path().join("animation.gif"))?;
-        let mut enc = image::codecs::gif::GifEncoder::new(file);
-        enc.set_repeat(image::codecs::gif::Repeat::Infinite)?;
-        for f in 0..frames {
-            // closed → open → closed
-            let a = if f < frames / 2 {
-                f as f64 / (frames / 2 - 1) as f64
-            } else {
-                (frames - 1 - f) as f64 / (frames / 2 - 1) as f64
-            };
-            let vals: Vec<f64> = obj
-                .parts
-                .iter()
-                .map(|p| p.values[0] + (p.values[t - 1] - p.values[0]) * a)
-                .collect();
-            let r = renderer.render(&pose(&vals), &cam, &settings);
-            let rgba: Vec<u8> =
-                r.rgb8().chunks_exact(3).flat_map(|c| [c[0], c[1], c[2], 255]).collect();
-            let img =
-                image::RgbaImage::from_raw(r.width, r.height, rgba).context("frame buffer")?;
-            enc.encode_frame(image::Frame::from_parts(
-                img,
-                0,
-                0,
-                image::Delay::from_numer_denom_ms(80, 1),
-            ))?;
-        }
+        write_gif(&dir.path().join("animation.gif"), &obj, &mut |vals| view(&cams[0].0, vals))?;
     }
     dir.commit()?;
     println!(
@@ -550,6 +546,92 @@ fn render(
         cams.len(),
         if gif { " + animation.gif" } else { "" }
     );
+    Ok(())
+}
+
+/// Renders a camera's view of an object posed at per-part values.
+type ViewRenderer<'a> =
+    Box<dyn FnMut(&art_core::camera::Camera, &[f64]) -> Result<art_raster::Render> + 'a>;
+
+/// `art render`: the object's meshes posed and rasterised with the
+/// generator's rasteriser.
+fn mesh_views(obj: &art_core::ArticulatedObject, background: [f32; 3]) -> ViewRenderer<'_> {
+    use art_raster::{MeshInstance, RenderSettings, Renderer};
+    let settings = RenderSettings { background, ..Default::default() };
+    let mut renderer = Renderer::new();
+    Box::new(move |cam, vals| {
+        let instances: Vec<MeshInstance<'_>> = obj
+            .parts
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| {
+                p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(vals[k]), k as u8))
+            })
+            .collect();
+        Ok(renderer.render(&instances, cam, &settings))
+    })
+}
+
+/// `art render --field`: the reconstruction's `field.safetensors` volume
+/// rendered with the SDF renderer (CPU, rays in chunks), the parts posed
+/// with parts.json's joints.
+fn field_views<'a>(
+    object: &'a std::path::Path,
+    obj: &'a art_core::ArticulatedObject,
+    background: [f32; 3],
+) -> Result<ViewRenderer<'a>> {
+    let field =
+        art_recon::load_field(&object.join("field.safetensors"), &art_model::default_device())?;
+    let opts = art_recon::FieldRenderOptions::default();
+    Ok(Box::new(move |cam, vals| {
+        let parts = art_recon::field_parts(&field, obj, vals)
+            .with_context(|| format!("{}: field and parts.json disagree", object.display()))?;
+        let img = art_recon::render_field(&field, &parts, cam, background, &opts)?;
+        let n = img.opacity.len();
+        Ok(art_raster::Render {
+            width: img.width,
+            height: img.height,
+            rgb: img.rgb,
+            alpha: img.opacity,
+            depth: vec![0.0; n],
+            part: vec![art_raster::BACKGROUND_PART; n],
+            background,
+        })
+    }))
+}
+
+/// `animation.gif`: 24 frames of `frame(values)`, every joint going from its
+/// first to its last state value and back.
+fn write_gif(
+    path: &std::path::Path,
+    obj: &art_core::ArticulatedObject,
+    frame: &mut dyn FnMut(&[f64]) -> Result<art_raster::Render>,
+) -> Result<()> {
+    let t = obj.state_count().max(1);
+    let frames = 24usize;
+    let file = std::fs::File::create(path)?;
+    let mut enc = image::codecs::gif::GifEncoder::new(file);
+    enc.set_repeat(image::codecs::gif::Repeat::Infinite)?;
+    for f in 0..frames {
+        // closed → open → closed
+        let a = if f < frames / 2 {
+            f as f64 / (frames / 2 - 1) as f64
+        } else {
+            (frames - 1 - f) as f64 / (frames / 2 - 1) as f64
+        };
+        let vals: Vec<f64> =
+            obj.parts.iter().map(|p| p.values[0] + (p.values[t - 1] - p.values[0]) * a).collect();
+        let r = frame(&vals)?;
+        let rgba: Vec<u8> =
+            r.rgb8().chunks_exact(3).flat_map(|c| [c[0], c[1], c[2], 255]).collect();
+        let img = image::RgbaImage::from_raw(r.width, r.height, rgba).context("frame buffer")?;
+        enc.encode_frame(image::Frame::from_parts(
+            img,
+            0,
+            0,
+            image::Delay::from_numer_denom_ms(80, 1),
+        ))?;
+    }
     Ok(())
 }
 

@@ -186,7 +186,7 @@ pub fn random_material(rng: &mut impl Rng, surface: Surface) -> Material {
                 }
                 Pattern::Checker => {
                     let cell = n / checker;
-                    if ((x / cell) + (y / cell)) % 2 == 0 {
+                    if ((x / cell) + (y / cell)).is_multiple_of(2) {
                         albedo
                     } else {
                         second

@@ -293,6 +293,43 @@ pub fn write_metrics_json(metrics: &Metrics, path: &Path) -> Result<(), EvalErro
     Ok(())
 }
 
+/// The LPIPS hook of FORMATS.md's metrics: AlexNet LPIPS v0.1 (`art-lpips`,
+/// the committed weights) on every novel view pair, one image at a time.
+pub fn lpips_hook(lpips: art_lpips::Lpips, device: burn::tensor::Device) -> LpipsHook {
+    let lpips = std::sync::Mutex::new(lpips);
+    Arc::new(move |pairs: &[ViewPair]| {
+        let net = lpips.lock().map_err(|_| "LPIPS model lock poisoned".to_string())?;
+        pairs
+            .iter()
+            .map(|p| {
+                let (w, h) = (p.width as usize, p.height as usize);
+                let to_chw = |rgb: &[f32]| -> Vec<f32> {
+                    let mut out = vec![0.0f32; 3 * w * h];
+                    for i in 0..w * h {
+                        for c in 0..3 {
+                            out[c * w * h + i] = rgb[3 * i + c];
+                        }
+                    }
+                    out
+                };
+                let t = |rgb: &[f32]| {
+                    burn::tensor::Tensor::<4>::from_data(
+                        burn::tensor::TensorData::new(to_chw(rgb), [1, 3, h, w]),
+                        &device,
+                    )
+                };
+                if w < art_lpips::MIN_SIZE || h < art_lpips::MIN_SIZE {
+                    return Err(format!(
+                        "novel views of {w}×{h} are smaller than LPIPS' {} pixels",
+                        art_lpips::MIN_SIZE
+                    ));
+                }
+                Ok(net.forward(t(&p.rendered), t(&p.reference)).into_scalar::<f32>() as f64)
+            })
+            .collect()
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -346,41 +383,4 @@ mod tests {
         std::fs::write(&p, "{").expect("write");
         assert!(read_runtime(&p).expect_err("bad json").to_string().contains("timings.json"));
     }
-}
-
-/// The LPIPS hook of FORMATS.md's metrics: AlexNet LPIPS v0.1 (`art-lpips`,
-/// the committed weights) on every novel view pair, one image at a time.
-pub fn lpips_hook(lpips: art_lpips::Lpips, device: burn::tensor::Device) -> LpipsHook {
-    let lpips = std::sync::Mutex::new(lpips);
-    Arc::new(move |pairs: &[ViewPair]| {
-        let net = lpips.lock().map_err(|_| "LPIPS model lock poisoned".to_string())?;
-        pairs
-            .iter()
-            .map(|p| {
-                let (w, h) = (p.width as usize, p.height as usize);
-                let to_chw = |rgb: &[f32]| -> Vec<f32> {
-                    let mut out = vec![0.0f32; 3 * w * h];
-                    for i in 0..w * h {
-                        for c in 0..3 {
-                            out[c * w * h + i] = rgb[3 * i + c];
-                        }
-                    }
-                    out
-                };
-                let t = |rgb: &[f32]| {
-                    burn::tensor::Tensor::<4>::from_data(
-                        burn::tensor::TensorData::new(to_chw(rgb), [1, 3, h, w]),
-                        &device,
-                    )
-                };
-                if w < art_lpips::MIN_SIZE || h < art_lpips::MIN_SIZE {
-                    return Err(format!(
-                        "novel views of {w}×{h} are smaller than LPIPS' {} pixels",
-                        art_lpips::MIN_SIZE
-                    ));
-                }
-                Ok(net.forward(t(&p.rendered), t(&p.reference)).into_scalar::<f32>() as f64)
-            })
-            .collect()
-    })
 }

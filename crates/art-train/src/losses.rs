@@ -35,6 +35,30 @@ pub struct LossWeights {
     pub existence: f64,
 }
 
+impl LossWeights {
+    /// Sets one weight by name (`rgb`, `mask`, `lpips`, `motion`, `bbox`,
+    /// `axis`, `pivot`, `dynamics`, `existence`).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), String> {
+        if !value.is_finite() || value < 0.0 {
+            return Err(format!("loss weight `{name}`: {value} is not a finite value ≥ 0"));
+        }
+        let slot = match name {
+            "rgb" => &mut self.rgb,
+            "mask" => &mut self.mask,
+            "lpips" => &mut self.lpips,
+            "motion" => &mut self.motion,
+            "bbox" => &mut self.bbox,
+            "axis" => &mut self.axis,
+            "pivot" => &mut self.pivot,
+            "dynamics" => &mut self.dynamics,
+            "existence" => &mut self.existence,
+            other => return Err(format!("unknown loss weight `{other}`")),
+        };
+        *slot = value;
+        Ok(())
+    }
+}
+
 impl Default for LossWeights {
     fn default() -> Self {
         LossWeights {

@@ -11,7 +11,8 @@
 //! loss stops the run with a clear error and leaves the last good checkpoint.
 //! Every step appends a JSON line to `metrics.jsonl`.
 
-use crate::data::{load_sample, sample_dirs, SupervisionView, TrainSample};
+use crate::data::{sample_dirs, SupervisionView, TrainSample};
+use crate::loader::{picks_for_step, Prefetcher};
 use crate::losses::{articulation_losses, existence_loss, LossWeights};
 use art_core::JointKind;
 use art_model::{ArtModel, ModelConfig};
@@ -49,6 +50,10 @@ pub enum TrainError {
 /// Serialises "seed the device, then initialise" across threads; every
 /// module initialisation in this file takes it.
 static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Decoded samples kept in memory by the loader (≈ 2 MB each at the tiny
+/// preset's resolutions).
+const CACHE_BUDGET: usize = 3000;
 
 /// Parameters are initialised lazily, on first use: touch every one now
 /// (under [`INIT_LOCK`]) so the random draws happen right after seeding.
@@ -105,6 +110,9 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Checkpoint every this many steps (and at the end).
     pub checkpoint_every: usize,
+    /// Write a validation grid every this many steps (0: never).
+    #[serde(default)]
+    pub val_every: usize,
     /// Detach the renders from the graph (a control: nothing learns from
     /// the rendering losses then). Off in real runs.
     pub cut_render_gradients: bool,
@@ -134,6 +142,7 @@ impl TrainConfig {
             weights: LossWeights::default(),
             seed: 0,
             checkpoint_every: 100,
+            val_every: 0,
             cut_render_gradients: false,
         }
     }
@@ -183,6 +192,25 @@ pub struct StepMetrics {
     pub lr: f64,
     pub beta: f64,
     pub seconds: f64,
+    /// Where the step's time went (seconds, summed over the batch).
+    #[serde(default)]
+    pub split: StepSplit,
+}
+
+/// The split of one step's wall time (the device is synchronised before
+/// each clock reading, so the work lands in the phase that queued it).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepSplit {
+    /// Waiting for the loader (zero when prefetching kept up).
+    pub data: f64,
+    /// The network's forward pass.
+    pub transformer: f64,
+    /// Ray picking and the renderer's forward pass.
+    pub render: f64,
+    /// The loss terms (articulation losses, sums, metrics).
+    pub losses: f64,
+    pub backward: f64,
+    pub optimizer: f64,
 }
 
 /// Rays and per-part targets of one state of one object.
@@ -243,6 +271,18 @@ fn pick_rays(
     Some(out)
 }
 
+/// The ground-truth joint kind of each part: the renderer poses part `k`
+/// with the predicted axis and motion but the true type (teacher forcing,
+/// as the losses compare against the true motion).
+pub(crate) fn joint_kinds(sample: &TrainSample) -> Vec<Option<JointKind>> {
+    sample
+        .targets
+        .motion
+        .iter()
+        .map(|m| m.map(|c| if c == 1 { JointKind::Revolute } else { JointKind::Prismatic }))
+        .collect()
+}
+
 /// One optimisation step's losses for one object (a scalar tensor) and its
 /// metrics.
 fn object_losses(
@@ -258,7 +298,12 @@ fn object_losses(
     let p = sample.parts;
     let all_slots = articulated && p < mcfg.slots && rng.random_bool(cfg.all_slots_probability);
     let run_slots = if all_slots { mcfg.slots } else { p };
+    let mut split = StepSplit::default();
+    let clock = std::time::Instant::now();
     let full = net.model.forward(&sample.views, run_slots)?;
+    sync(device)?;
+    split.transformer = clock.elapsed().as_secs_f64();
+    let clock = std::time::Instant::now();
     let out = if all_slots {
         let keep = |t: Tensor<2>| t.narrow(0, 0, p);
         art_model::ModelOutput {
@@ -278,12 +323,7 @@ fn object_losses(
     let zero = || Tensor::<1>::zeros([1], device);
     // Rendering losses, per part, on random rays of every state.
     let factor = if (step as f64) < cfg.low_res_fraction * cfg.steps as f64 { 2 } else { 1 };
-    let kinds: Vec<Option<JointKind>> = sample
-        .targets
-        .motion
-        .iter()
-        .map(|m| m.map(|c| if c == 1 { JointKind::Revolute } else { JointKind::Prismatic }))
-        .collect();
+    let kinds = joint_kinds(sample);
     let options = RenderOptions {
         samples_per_part: cfg.samples_per_part,
         beta: cfg.beta_at(step),
@@ -315,6 +355,9 @@ fn object_losses(
         rgb_loss = rgb_loss / states as f64;
         mask_loss = mask_loss / states as f64;
     }
+    sync(device)?;
+    split.render = clock.elapsed().as_secs_f64();
+    let clock = std::time::Instant::now();
     let a = articulation_losses(&out, &sample.targets, articulated, device);
     let existence =
         if all_slots { existence_loss(full.existence.clone(), p, device) } else { zero() };
@@ -343,7 +386,8 @@ fn object_losses(
         articulation_error: articulation_error(&out, sample),
         ..Default::default()
     };
-    Ok((total, metrics))
+    split.losses = clock.elapsed().as_secs_f64();
+    Ok((total, StepMetrics { split, ..metrics }))
 }
 
 /// Mean absolute error of box centre/size (all parts), axis, pivot and
@@ -390,7 +434,10 @@ pub struct Trainer {
     rng: ChaCha8Rng,
     samples: Vec<PathBuf>,
     device: Device,
-    cache: std::collections::HashMap<PathBuf, TrainSample>,
+    loader: Prefetcher,
+    /// The sample of the validation grids (default: the first of the data).
+    val_sample: Option<PathBuf>,
+    val_loaded: Option<TrainSample>,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -412,7 +459,8 @@ fn ck_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
 
 impl Trainer {
     /// Starts a new run (or, with `resume`, continues the one in `run`).
-    /// `init`: weights to start from (a pre-training checkpoint).
+    /// `init`: weights to start from (a pre-training checkpoint's
+    /// `model.safetensors`; its `decoder.safetensors` beside it is loaded too).
     pub fn new(
         cfg: TrainConfig,
         data: &Path,
@@ -449,6 +497,7 @@ impl Trainer {
             .with_weight_decay(cfg.weight_decay)
             .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.clip_norm)))
             .init();
+        let loader = Prefetcher::new(samples.clone(), cfg.model.clone(), CACHE_BUDGET);
         let mut t = Trainer {
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             cfg,
@@ -458,7 +507,9 @@ impl Trainer {
             step: 0,
             samples,
             device,
-            cache: Default::default(),
+            loader,
+            val_sample: None,
+            val_loaded: None,
         };
         let ckpt = run.join("checkpoint");
         if resume && ckpt.join("state.json").is_file() {
@@ -466,6 +517,12 @@ impl Trainer {
         } else if let Some(init) = init {
             let mut store = SafetensorsStore::from_file(init).allow_partial(false);
             t.net.model.load_from(&mut store).map_err(|e| ck_err(init, e))?;
+            // The field decoder of the same checkpoint, when it is there.
+            let decoder = init.with_file_name("decoder.safetensors");
+            if decoder.is_file() {
+                let mut store = SafetensorsStore::from_file(&decoder).allow_partial(false);
+                t.net.decoder.load_from(&mut store).map_err(|e| ck_err(&decoder, e))?;
+            }
         }
         let cfg_text = serde_json::to_string_pretty(&t.cfg).map_err(|e| ck_err(run, e))?;
         std::fs::write(run.join("train.json"), cfg_text)
@@ -473,49 +530,51 @@ impl Trainer {
         Ok(t)
     }
 
-    fn sample(&mut self, i: usize) -> Result<TrainSample, TrainError> {
-        let dir = self.samples[i].clone();
-        if let Some(s) = self.cache.get(&dir) {
-            return Ok(s.clone());
-        }
-        let s = load_sample(&dir, &self.cfg.model)?;
-        if self.cache.len() < 256 {
-            self.cache.insert(dir, s.clone());
-        }
-        Ok(s)
-    }
-
     /// One optimisation step; returns its metrics.
     pub fn train_step(&mut self) -> Result<StepMetrics, TrainError> {
         let start = std::time::Instant::now();
         let step = self.step;
-        let picks: Vec<usize> =
-            (0..self.cfg.batch).map(|_| self.rng.random_range(0..self.samples.len())).collect();
+        let (seed, batch, n) = (self.cfg.seed, self.cfg.batch, self.samples.len());
+        let picks = picks_for_step(seed, step, batch, n);
+        let next = (step + 1 < self.cfg.steps)
+            .then(|| (step + 1, picks_for_step(seed, step + 1, batch, n)));
+        let clock = std::time::Instant::now();
+        let samples = self.loader.fetch(step, &picks, next)?;
+        let mut split = StepSplit { data: clock.elapsed().as_secs_f64(), ..Default::default() };
         let mut total: Option<Tensor<1>> = None;
         let mut sum = StepMetrics::default();
-        for &i in &picks {
-            let sample = self.sample(i)?;
+        for sample in &samples {
             let (loss, m) =
-                object_losses(&self.net, &sample, &self.cfg, step, &mut self.rng, &self.device)?;
+                object_losses(&self.net, sample, &self.cfg, step, &mut self.rng, &self.device)?;
             total = Some(match total {
                 None => loss,
                 Some(t) => t + loss,
             });
             accumulate(&mut sum, &m);
+            split.transformer += m.split.transformer;
+            split.render += m.split.render;
+            split.losses += m.split.losses;
         }
-        let b = picks.len().max(1) as f32;
+        let b = samples.len().max(1) as f32;
         let total = total.ok_or_else(|| TrainError::Invalid("empty batch".into()))? / b as f64;
         let value = total.clone().into_scalar::<f32>();
         if !value.is_finite() {
             return Err(TrainError::NonFinite { step, value });
         }
+        let clock = std::time::Instant::now();
         let grads = total.backward();
         let grads = GradientsParams::from_grads(grads, &self.net);
+        sync(&self.device)?;
+        split.backward = clock.elapsed().as_secs_f64();
+        let clock = std::time::Instant::now();
         let lr = self.cfg.lr_at(step);
         let net = std::mem::replace(&mut self.net, placeholder(&self.cfg, &self.device)?);
         self.net = self.optim.step(lr, net, grads);
+        sync(&self.device)?;
+        split.optimizer = clock.elapsed().as_secs_f64();
         self.step += 1;
         let mut m = scale(sum, 1.0 / b);
+        m.split = split;
         m.step = step;
         m.lr = lr;
         m.beta = self.cfg.beta_at(step);
@@ -523,8 +582,34 @@ impl Trainer {
         Ok(m)
     }
 
-    /// Runs to `cfg.steps`, checkpointing, logging every step to
-    /// `metrics.jsonl`, calling `progress` after each step.
+    /// Uses this sample folder for the validation grids (instead of the
+    /// first sample of the training data).
+    pub fn set_validation_sample(&mut self, dir: PathBuf) {
+        self.val_sample = Some(dir);
+        self.val_loaded = None;
+    }
+
+    /// Writes `RUN/val/step_NNNNNN.png` (see [`crate::val`]).
+    pub fn write_validation(&mut self) -> Result<PathBuf, TrainError> {
+        if self.val_loaded.is_none() {
+            let dir = self.val_sample.clone().unwrap_or_else(|| self.samples[0].clone());
+            self.val_loaded = Some(crate::data::load_sample(&dir, &self.cfg.model)?);
+        }
+        let sample = self
+            .val_loaded
+            .as_ref()
+            .ok_or_else(|| TrainError::Invalid("no validation sample".into()))?;
+        let val = self.run.join("val");
+        std::fs::create_dir_all(&val).map_err(|e| art_core::Error::io(&val, e))?;
+        let path = val.join(format!("step_{:06}.png", self.step));
+        crate::val::write_validation_grid(&self.net, sample, &self.cfg, self.step, &path)?;
+        Ok(path)
+    }
+
+    /// Runs to `cfg.steps`, checkpointing (and redrawing `loss.png` and
+    /// `psnr.png`), logging every step to `metrics.jsonl`, writing a
+    /// validation grid every `val_every` steps, calling `progress` after
+    /// each step.
     pub fn run(&mut self, progress: &mut dyn FnMut(&StepMetrics)) -> Result<(), TrainError> {
         let log_path = self.run.join("metrics.jsonl");
         let mut log = std::fs::OpenOptions::new()
@@ -537,8 +622,15 @@ impl Trainer {
             let line = serde_json::to_string(&m).map_err(|e| ck_err(&log_path, e))?;
             writeln!(log, "{line}").map_err(|e| art_core::Error::io(&log_path, e))?;
             progress(&m);
-            if self.step % self.cfg.checkpoint_every == 0 || self.step == self.cfg.steps {
+            if self.step.is_multiple_of(self.cfg.checkpoint_every) || self.step == self.cfg.steps {
                 self.save_checkpoint()?;
+                log.flush().map_err(|e| art_core::Error::io(&log_path, e))?;
+                crate::curves::write_curves(&self.run)?;
+            }
+            if self.cfg.val_every > 0
+                && (self.step.is_multiple_of(self.cfg.val_every) || self.step == self.cfg.steps)
+            {
+                self.write_validation()?;
             }
         }
         Ok(())
@@ -600,6 +692,11 @@ impl Trainer {
         self.rng = state.rng;
         Ok(())
     }
+}
+
+/// Waits for the device's queued work (for the step's time split).
+fn sync(device: &Device) -> Result<(), TrainError> {
+    device.sync().map_err(|e| TrainError::Invalid(format!("device sync: {e:?}")))
 }
 
 fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainError> {

@@ -281,7 +281,7 @@ fn frame_camera(file: &TransformsFile, i: usize, json: &Path) -> Result<(Camera,
         rigid_from_matrix(&f.transform_matrix).map_err(|m| bad(field("transform_matrix"), m))?;
     let pick = |own: Option<f64>, top: Option<f64>, name: &str| -> Result<f64> {
         let v = own.or(top).ok_or_else(|| {
-            bad(field(name), format!("missing (neither in the frame nor at the top level)"))
+            bad(field(name), "missing (neither in the frame nor at the top level)".to_string())
         })?;
         if !v.is_finite() {
             return Err(bad(field(name), "not a finite number".into()));

@@ -1,0 +1,91 @@
+//! `art benchmark`: reconstruct and evaluate every sample of a dataset split
+//! beside the mean-prior baseline; writes OUT/metrics.jsonl, OUT/report.md,
+//! OUT/*.png and OUT/recon/<sample>/ (the reconstructions).
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+/// Arguments of `art benchmark`.
+#[derive(clap::Args, Debug)]
+pub struct BenchmarkArgs {
+    /// Dataset split to benchmark (sample folders from `art generate`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Weights folder. Default: the bundled weights.
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Training split to fit the mean-prior baseline on (its gt/parts.json
+    /// files). Without it the report has no baseline.
+    #[arg(long)]
+    pub baseline_data: Option<PathBuf>,
+    /// Marching-cubes cells along each part box's longest side.
+    #[arg(long, default_value_t = 96)]
+    pub mesh_res: usize,
+    /// At most this many samples (the first ones by name).
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Skip LPIPS (faster).
+    #[arg(long)]
+    pub no_lpips: bool,
+    /// Output folder (written atomically).
+    #[arg(short, long)]
+    pub out: PathBuf,
+}
+
+pub fn benchmark(a: BenchmarkArgs, default_weights: &Path) -> Result<()> {
+    use art_bench::report::{write_report, ReportInfo};
+    use art_bench::run::{run_benchmark, sample_dirs, write_metrics_jsonl, BenchOptions};
+    let started = std::time::Instant::now();
+    let mut samples = sample_dirs(&a.data)?;
+    if let Some(n) = a.limit {
+        samples.truncate(n.max(1));
+    }
+    let device = art_model::default_device();
+    let weights_dir = a.weights.clone().unwrap_or_else(|| default_weights.to_path_buf());
+    let weights = art_recon::load_weights(&weights_dir, &device)?;
+    let prior = a
+        .baseline_data
+        .as_ref()
+        .map(|d| art_bench::MeanPrior::fit_dataset(d))
+        .transpose()
+        .context("fitting the mean-prior baseline")?;
+    let mut opts = BenchOptions::default();
+    opts.recon.mesh_res = a.mesh_res.max(4);
+    if !a.no_lpips {
+        let lpips = art_lpips::Lpips::load_default(&device).context("loading the LPIPS weights")?;
+        opts.eval.lpips = Some(art_eval::lpips_hook(lpips, device));
+    }
+    let dir = art_core::atomic::AtomicDir::create(&a.out)?;
+    let bar = indicatif::ProgressBar::new(samples.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "[{elapsed_precise}] {bar:30} {pos}/{len} samples ({eta} left) {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let records = run_benchmark(
+        &samples,
+        &weights,
+        prior.as_ref(),
+        &opts,
+        &dir.path().join("recon"),
+        &|r| {
+            bar.inc(1);
+            bar.set_message(r.sample.clone());
+        },
+    )?;
+    bar.finish_and_clear();
+    write_metrics_jsonl(&records, &dir.path().join("metrics.jsonl"))?;
+    let info = ReportInfo {
+        data: a.data.display().to_string(),
+        weights: weights_dir.display().to_string(),
+        baseline_data: a.baseline_data.as_ref().map(|d| d.display().to_string()),
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    write_report(&records, &info, dir.path())?;
+    let out = dir.commit()?;
+    let md = std::fs::read_to_string(out.join("report.md"))?;
+    println!("{md}");
+    println!("wrote {} ({} samples)", out.display(), records.len());
+    Ok(())
+}

@@ -1,0 +1,151 @@
+//! Reconstruct and evaluate every sample of a split, in parallel (one
+//! sample per worker thread), and score the mean-prior baseline on the
+//! same samples.
+
+use crate::baseline::{BaselineError, MeanPrior};
+use art_core::formats::capture::Capture;
+use art_core::formats::parts_json::read_parts_json;
+use art_eval::{evaluate, evaluate_objects, EvalError, EvalOptions, Metrics};
+use art_recon::{reconstruct, write_reconstruction, ReconError, ReconOptions, Weights};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Errors of a benchmark; each names the sample or file at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Core(#[from] art_core::Error),
+    #[error(transparent)]
+    Baseline(#[from] BaselineError),
+    #[error("{sample}: reconstruct: {source}")]
+    Recon {
+        sample: PathBuf,
+        #[source]
+        source: ReconError,
+    },
+    #[error("{sample}: eval: {source}")]
+    Eval {
+        sample: PathBuf,
+        #[source]
+        source: EvalError,
+    },
+    #[error("{path}: {message}")]
+    Input { path: PathBuf, message: String },
+}
+
+/// One sample's line of `metrics.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// The sample folder's name.
+    pub sample: String,
+    pub category: String,
+    pub parts: usize,
+    /// The model's reconstruction.
+    pub model: Metrics,
+    /// The mean-prior baseline; `None` without a prior or for a category
+    /// the prior has not seen.
+    pub baseline: Option<Metrics>,
+}
+
+/// Benchmark settings.
+#[derive(Debug, Clone, Default)]
+pub struct BenchOptions {
+    pub recon: ReconOptions,
+    pub eval: EvalOptions,
+}
+
+/// Every sample folder (with `transforms.json` and `gt/parts.json`)
+/// directly under `data`, sorted by name.
+pub fn sample_dirs(data: &Path) -> Result<Vec<PathBuf>, BenchError> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(data)
+        .map_err(|e| art_core::Error::io(data, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("transforms.json").is_file() && p.join("gt/parts.json").is_file())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        return Err(BenchError::Input {
+            path: data.to_path_buf(),
+            message: "no dataset samples (folders with transforms.json and gt/parts.json)".into(),
+        });
+    }
+    Ok(dirs)
+}
+
+/// Reconstructs each sample into `recon_root/<sample>/`, evaluates it and
+/// the baseline; `progress` is called once per finished sample (from worker
+/// threads). Records come back in the order of `samples`.
+pub fn run_benchmark(
+    samples: &[PathBuf],
+    weights: &Weights,
+    prior: Option<&MeanPrior>,
+    opts: &BenchOptions,
+    recon_root: &Path,
+    progress: &(dyn Fn(&Record) + Sync),
+) -> Result<Vec<Record>, BenchError> {
+    std::fs::create_dir_all(recon_root).map_err(|e| art_core::Error::io(recon_root, e))?;
+    samples
+        .par_iter()
+        .map(|dir| {
+            let r = one_sample(dir, weights, prior, opts, recon_root)?;
+            progress(&r);
+            Ok(r)
+        })
+        .collect()
+}
+
+fn one_sample(
+    dir: &Path,
+    weights: &Weights,
+    prior: Option<&MeanPrior>,
+    opts: &BenchOptions,
+    recon_root: &Path,
+) -> Result<Record, BenchError> {
+    let name =
+        dir.file_name().map_or_else(|| "sample".into(), |n| n.to_string_lossy().into_owned());
+    let recon_err = |source| BenchError::Recon { sample: dir.to_path_buf(), source };
+    let eval_err = |source| BenchError::Eval { sample: dir.to_path_buf(), source };
+    let started = std::time::Instant::now();
+    let rec = reconstruct(dir, weights, &opts.recon).map_err(recon_err)?;
+    let out = recon_root.join(&name);
+    if out.exists() {
+        std::fs::remove_dir_all(&out).map_err(|e| art_core::Error::io(&out, e))?;
+    }
+    write_reconstruction(&rec, weights, &out, started).map_err(recon_err)?;
+    let model = evaluate(&out, dir, &opts.eval).map_err(eval_err)?;
+
+    let gt_path = dir.join("gt/parts.json");
+    let gt = read_parts_json(&gt_path, true)?;
+    let category = gt.category.clone().unwrap_or_else(|| {
+        // Sample folders are named `<category>_<seed>_s<sequence>`.
+        name.rsplitn(3, '_').last().unwrap_or(&name).to_string()
+    });
+    let baseline = match prior.and_then(|p| p.predict(&category, gt.parts.len(), gt.state_count()))
+    {
+        None => None,
+        Some(pred) => {
+            let novel_path = dir.join("novel/transforms.json");
+            let novel = (opts.eval.novel_views && novel_path.is_file())
+                .then(|| Capture::read(&novel_path))
+                .transpose()?;
+            let m = evaluate_objects(&pred, &gt, novel.as_ref(), &opts.eval, &gt_path)
+                .map_err(eval_err)?;
+            Some(m)
+        }
+    };
+    Ok(Record { sample: name, category, parts: gt.parts.len(), model, baseline })
+}
+
+/// Writes `metrics.jsonl`, one [`Record`] per line, atomically.
+pub fn write_metrics_jsonl(records: &[Record], path: &Path) -> Result<(), BenchError> {
+    let mut text = String::new();
+    for r in records {
+        let line = serde_json::to_string(r)
+            .map_err(|source| art_core::Error::Json { path: path.to_path_buf(), source })?;
+        text.push_str(&line);
+        text.push('\n');
+    }
+    art_core::atomic::write_file(path, text.as_bytes())?;
+    Ok(())
+}

@@ -1,0 +1,107 @@
+//! Validation image grids: every K steps, one fixed sample rendered by the
+//! current network beside its ground truth — a row per state; columns: the
+//! input image and the composite render, then for each part its
+//! ground-truth image and its render (all on the sample's background).
+
+use crate::data::TrainSample;
+use crate::train::{joint_kinds, TrainConfig, TrainError, Trainable};
+use art_core::formats::capture::Capture;
+use art_render::{render, Parts, Rays, RenderOptions};
+use burn::module::Module;
+use burn::tensor::Tensor;
+use std::path::Path;
+
+/// Rays per renderer call (bounds memory).
+const CHUNK: usize = 4096;
+
+fn to_rows(t: Tensor<3>) -> Vec<f32> {
+    t.into_data().iter::<f32>().collect()
+}
+
+/// Renders the grid of `sample` with the network as it is at `step` and
+/// writes it to `path` (PNG, atomically).
+pub fn write_validation_grid(
+    net: &Trainable,
+    sample: &TrainSample,
+    cfg: &TrainConfig,
+    step: usize,
+    path: &Path,
+) -> Result<(), TrainError> {
+    let net = net.valid();
+    let p = sample.parts;
+    let out = net.model.forward(&sample.views, p)?;
+    let device = net.model.slots.device();
+    let options = RenderOptions {
+        samples_per_part: cfg.samples_per_part,
+        beta: cfg.beta_at(step),
+        background: sample.background,
+        ..Default::default()
+    };
+    let capture = Capture::read(&sample.dir)?;
+    let states = net.model.config.states;
+    let mut rows: Vec<Vec<Vec<[f32; 3]>>> = Vec::new(); // [state][tile][pixel]
+    let (mut tile_w, mut tile_h) = (0usize, 0usize);
+    for t in 0..states {
+        let Some(frame) = sample.supervision.iter().position(|v| v.state == t) else { continue };
+        let view = &sample.supervision[frame];
+        let (w, h) = (view.width, view.height);
+        (tile_w, tile_h) = (w, h);
+        let rays: Vec<art_core::Ray> = (0..w * h)
+            .map(|i| view.camera.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
+            .collect();
+        let parts = Parts::from_model_output(&out, t, joint_kinds(sample))?;
+        let mut part_rgb = vec![Vec::with_capacity(w * h); p];
+        let mut composite = Vec::with_capacity(w * h);
+        for chunk in rays.chunks(CHUNK) {
+            let r = render(&net.decoder, &parts, &Rays::from_core(chunk, &device), &options)?;
+            let n = chunk.len();
+            let pr = to_rows(r.parts.rgb);
+            for (k, rows) in part_rgb.iter_mut().enumerate() {
+                rows.extend((0..n).map(|i| {
+                    let o = 3 * (k * n + i);
+                    [pr[o], pr[o + 1], pr[o + 2]]
+                }));
+            }
+            let c: Vec<f32> = r.composite.rgb.into_data().iter::<f32>().collect();
+            composite.extend(c.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+        }
+        // The input image of the same frame, resized to the tile.
+        let img = capture.load_image(frame)?;
+        let (iw, ih) = (img.width as usize, img.height as usize);
+        let input: Vec<[f32; 3]> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) * iw / w, (i / w) * ih / h);
+                let o = 3 * (y * iw + x);
+                [img.rgb[o], img.rgb[o + 1], img.rgb[o + 2]]
+            })
+            .collect();
+        let bg = sample.background;
+        let mut tiles = vec![input, composite];
+        for (k, rendered) in part_rgb.into_iter().enumerate() {
+            let truth = view.parts[k]
+                .iter()
+                .map(|px| std::array::from_fn(|c| px[c] * px[3] + bg[c] * (1.0 - px[3])))
+                .collect();
+            tiles.push(truth);
+            tiles.push(rendered);
+        }
+        rows.push(tiles);
+    }
+    let cols = rows.first().map_or(0, Vec::len);
+    let (gw, gh) = (cols * tile_w, rows.len() * tile_h);
+    let mut grid = image::RgbImage::new(gw.max(1) as u32, gh.max(1) as u32);
+    for (r, tiles) in rows.iter().enumerate() {
+        for (c, tile) in tiles.iter().enumerate() {
+            for (i, px) in tile.iter().enumerate() {
+                let (x, y) = (c * tile_w + i % tile_w, r * tile_h + i / tile_w);
+                let v = px.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
+                grid.put_pixel(x as u32, y as u32, image::Rgb(v));
+            }
+        }
+    }
+    let mut png = Vec::new();
+    grid.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|source| art_core::Error::Image { path: path.to_path_buf(), source })?;
+    art_core::atomic::write_file(path, &png)?;
+    Ok(())
+}

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The training plan of the bundled default weights (docs/training.md):
+# data, pre-training on static multi-part objects, then the articulated
+# stage initialised from it. Every step is deterministic (seeded) and
+# resumable: run it again to continue where it stopped (each stage resumes
+# from RUN/checkpoint). Usage: scripts/train-default.sh [WORK_DIR]
+set -euo pipefail
+work=${1:-runs}
+art=${ART:-target/release/art}
+mkdir -p "$work"
+# Training split: 7 articulated categories × 400 objects × 2 sequences, and
+# 400 static objects for pre-training; 64² inputs and supervision, 4 views
+# per state, no novel views (training never reads them).
+"$art" generate --category all --count 400 --sequences 2 --views 4 --novel 0 \
+  --res 64 --sup-res 64 -o "$work/data-train"
+"$art" generate --category static --count 400 --views 4 --novel 0 \
+  --res 64 --sup-res 64 -o "$work/data-static"
+# Test split (seeds training never touches), with novel views for PSNR.
+"$art" generate --category all --count 15 --split test --views 4 --novel 4 \
+  --res 64 --sup-res 64 -o "$work/data-test"
+resume() { [ -f "$1/checkpoint/state.json" ] && echo --resume || true; }
+"$art" train --preset tiny --data "$work/data-static" --stage pretrain --steps 600 \
+  --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 50 -o "$work/pretrain" \
+  $(resume "$work/pretrain")
+"$art" train --preset tiny --data "$work/data-train" --stage articulated \
+  --steps "${ART_STEPS:-20000}" --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 100 \
+  --val-every 500 --val "$work/data-test/storage_2000000_s0" \
+  --loss-weights bbox=2,motion=0.5 \
+  --init "$work/pretrain/checkpoint/model.safetensors" -o "$work/articulated" \
+  $(resume "$work/articulated")
