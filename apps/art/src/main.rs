@@ -2,6 +2,7 @@
 //! Thin by design: it parses arguments, calls the libraries, reports.
 
 mod benchmark;
+mod demo;
 
 use anyhow::{bail, Context, Result};
 use art_core::formats::{obj, parts_json, write_object_folder};
@@ -110,6 +111,10 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The tool end to end: generate a test object of a random category,
+    /// reconstruct it with the bundled weights, evaluate it, write a contact
+    /// sheet and print a summary.
+    Demo(demo::DemoArgs),
     /// Reconstruct and score every sample of a dataset split, beside the
     /// mean-prior baseline: OUT/metrics.jsonl, OUT/report.md, OUT/*.png.
     Benchmark(benchmark::BenchmarkArgs),
@@ -270,6 +275,7 @@ fn main() -> Result<()> {
                 art_eval::write_metrics_json(&m, &j)?;
             }
         }
+        Command::Demo(args) => demo::demo(args, &default_weights())?,
         Command::Benchmark(args) => benchmark::benchmark(args, &default_weights())?,
         Command::ModelInfo { preset, views, parts } => model_info(&preset, views, parts)?,
         Command::Preview { dataset, out, tile, limit } => {

@@ -1,0 +1,114 @@
+//! The contact sheet of one reconstruction (`art demo`): a row of the
+//! input views of every state, then for the prediction and the ground truth
+//! a row each with, per state, the textured meshes and the parts in false
+//! colour, seen from the first input camera of that state.
+
+use art_core::formats::capture::Capture;
+use art_core::{ArticulatedObject, Error};
+use art_data::preview::part_color;
+use art_raster::{MeshInstance, RenderSettings, Renderer};
+use image::{Rgb, RgbImage};
+use std::path::Path;
+
+const GAP: u32 = 2;
+
+fn to_image(w: u32, h: u32, f: impl Fn(usize) -> [u8; 3]) -> RgbImage {
+    RgbImage::from_fn(w, h, |x, y| Rgb(f((y * w + x) as usize)))
+}
+
+/// Renders `obj` posed at state `t` from `camera`: (textured, part colours).
+fn object_tiles(
+    renderer: &mut Renderer,
+    obj: &ArticulatedObject,
+    t: usize,
+    camera: &art_core::camera::Camera,
+    settings: &RenderSettings,
+) -> (RgbImage, RgbImage) {
+    let values = obj.values_at_state(t);
+    let instances: Vec<MeshInstance<'_>> = obj
+        .parts
+        .iter()
+        .enumerate()
+        .filter_map(|(k, p)| {
+            p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(values[k]), k as u8))
+        })
+        .collect();
+    let r = renderer.render(&instances, camera, settings);
+    let (w, h) = (r.width, r.height);
+    let rgb = to_image(w, h, |i| {
+        std::array::from_fn(|c| (r.rgb[3 * i + c].clamp(0.0, 1.0) * 255.0).round() as u8)
+    });
+    let parts = to_image(w, h, |i| part_color(r.part[i]));
+    (rgb, parts)
+}
+
+/// Builds the sheet of the sample folder `sample` (its capture and
+/// background), the prediction and the ground truth, `tile` pixels a tile.
+pub fn comparison_sheet(
+    sample: &Path,
+    pred: &ArticulatedObject,
+    gt: &ArticulatedObject,
+    tile: u32,
+) -> Result<RgbImage, Error> {
+    let cap = Capture::read(sample)?;
+    let settings = RenderSettings { background: cap.background, ..Default::default() };
+    let resize = |img: &RgbImage| {
+        image::imageops::resize(img, tile, tile, image::imageops::FilterType::Triangle)
+    };
+    let mut inputs = Vec::new();
+    let (mut pred_row, mut gt_row) = (Vec::new(), Vec::new());
+    let mut renderer = Renderer::new();
+    for t in 0..cap.state_count {
+        let frames: Vec<usize> = cap.frames_of_state(t).collect();
+        for &i in &frames {
+            let img = cap.load_image(i)?;
+            let im = to_image(img.width, img.height, |p| {
+                std::array::from_fn(|c| (img.rgb[3 * p + c].clamp(0.0, 1.0) * 255.0).round() as u8)
+            });
+            inputs.push(resize(&im));
+        }
+        if let Some(&first) = frames.first() {
+            let cam = &cap.frames[first].camera;
+            for (obj, row) in [(pred, &mut pred_row), (gt, &mut gt_row)] {
+                let (rgb, parts) = object_tiles(&mut renderer, obj, t, cam, &settings);
+                row.push(resize(&rgb));
+                row.push(image::imageops::resize(
+                    &parts,
+                    tile,
+                    tile,
+                    image::imageops::FilterType::Nearest,
+                ));
+            }
+        }
+    }
+    let rows = [inputs, pred_row, gt_row];
+    let cols = rows.iter().map(Vec::len).max().unwrap_or(0) as u32;
+    let mut sheet = RgbImage::from_pixel(
+        (cols * (tile + GAP)).max(1),
+        (rows.len() as u32 * (tile + GAP)).max(1),
+        Rgb([40, 40, 40]),
+    );
+    for (r, row) in rows.iter().enumerate() {
+        for (c, img) in row.iter().enumerate() {
+            let (x, y) = (c as u32 * (tile + GAP), r as u32 * (tile + GAP));
+            image::imageops::replace(&mut sheet, img, x as i64, y as i64);
+        }
+    }
+    Ok(sheet)
+}
+
+/// Writes [`comparison_sheet`] as PNG to `out`, atomically.
+pub fn write_comparison_sheet(
+    sample: &Path,
+    pred: &ArticulatedObject,
+    gt: &ArticulatedObject,
+    tile: u32,
+    out: &Path,
+) -> Result<(), Error> {
+    let sheet = comparison_sheet(sample, pred, gt, tile)?;
+    let mut bytes = Vec::new();
+    sheet
+        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|source| Error::Image { path: out.to_path_buf(), source })?;
+    art_core::atomic::write_file(out, &bytes)
+}
