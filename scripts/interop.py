@@ -11,6 +11,14 @@ object.glb; see shared/FORMATS.md) this checks:
                at rest (explicit --values=0,...; --state 0 only when there
                is no movable part) returns exactly the stored vertices, in
                the stored order
+  mesh-volume  reconstructions only (folders with mesh_report.json): trimesh
+               loads every meshes/part_K.obj (process=True), merges vertices
+               across texture seams (merge_vertices(merge_tex=True,
+               merge_norm=True); the baked texture gives every triangle its
+               own vertices) and must report is_volume for every mesh that
+               art's mesh_report.json counts as closed (0 boundary, 0
+               non-manifold, 0 inconsistent edges: marching cubes closes a
+               part where its box cuts it); open meshes are only reported
   glb          trimesh loads object.glb (force='scene'); one node per part,
                named as in parts.json; node translation = pivot; the GLB
                vertices (Y-up, converted back to Z-up) equal the OBJs, and
@@ -568,6 +576,46 @@ def check_obj(obj: ObjectFolder) -> str:
         raise CheckFailed(f"`art pose {how}` (rest) moves vertices, same order expected: " + "; ".join(bad))
     return f"trimesh loads {', '.join(info)}; `art pose {how}` (rest) = stored vertices (max {fmt(worst)})"
 
+def check_mesh_volume(obj: ObjectFolder) -> str:
+    """Closed reconstructed meshes (by art's own edge count) read as volumes."""
+    import trimesh
+
+    report = json.loads((obj.path / "mesh_report.json").read_text())
+    if report.get("format") != "art-mesh-report/1":
+        raise CheckFailed(f"mesh_report.json: format {report.get('format')!r}, expected 'art-mesh-report/1'")
+    entries = {e["index"]: e for e in report.get("parts", [])}
+    if sorted(entries) != [p["index"] for p in obj.parts]:
+        raise CheckFailed(f"mesh_report.json lists parts {sorted(entries)}, parts.json {[p['index'] for p in obj.parts]}")
+    info, bad = [], []
+    for p in obj.parts:
+        e = entries[p["index"]]
+        if e["mesh"] != p["mesh"]:
+            bad.append(f"part {p['index']}: mesh_report.json names {e['mesh']}, parts.json {p['mesh']}")
+            continue
+        m = trimesh.load(str(obj.path / p["mesh"]), force="mesh", process=True)
+        m.merge_vertices(merge_tex=True, merge_norm=True)
+        wt, vol = bool(m.is_watertight), bool(m.is_volume)
+        closed = bool(e["closed"])
+        what = f"{Path(p['mesh']).name} {len(m.vertices)}v/{len(m.faces)}f"
+        if len(m.faces) != e["triangles"]:
+            bad.append(f"{what}: art wrote {e['triangles']} triangles")
+        if closed:
+            if not vol:
+                bad.append(
+                    f"{what}: art counts it closed (0 boundary / non-manifold / inconsistent edges) but trimesh says "
+                    f"is_watertight={wt}, is_winding_consistent={bool(m.is_winding_consistent)}, is_volume={vol}"
+                )
+                continue
+            info.append(f"{what} volume {float(m.volume):.4g}" + (" (box fallback)" if e.get("box_fallback") else ""))
+        else:
+            info.append(
+                f"{what} open ({e['boundary_edges']} boundary, {e['non_manifold_edges']} non-manifold edges in art; "
+                f"trimesh is_watertight={wt}, is_volume={vol}): not required to be a volume"
+            )
+    if bad:
+        raise CheckFailed("; ".join(bad))
+    return "trimesh (process=True, vertices merged across seams): " + ", ".join(info)
+
 
 def reorder_diagnosis(mesh_path: Path, stored: np.ndarray, posed: np.ndarray) -> str:
     """When the posed vertices are the stored ones in another order, say which."""
@@ -1120,7 +1168,7 @@ def obj_names_matching_links(obj: ObjectFolder) -> list[str]:
 # --------------------------------------------------------------------------
 
 
-CHECKS = ["parts", "urdf", "obj", "glb", "gltf-validator", "mujoco", "pybullet", "yourdfpy"]
+CHECKS = ["parts", "urdf", "obj", "mesh-volume", "glb", "gltf-validator", "mujoco", "pybullet", "yourdfpy"]
 
 
 def main(argv=None) -> int:
@@ -1168,6 +1216,7 @@ def main(argv=None) -> int:
                 "parts": lambda: check_parts(obj),
                 "urdf": lambda: check_urdf_contract(obj),
                 "obj": lambda: check_obj(obj),
+                "mesh-volume": lambda: check_mesh_volume(obj),
                 "glb": lambda: check_glb(obj, configs, args.tol),
                 "gltf-validator": lambda: check_validator(obj, args.node, args.validator_modules),
                 "mujoco": lambda: check_mujoco(obj, configs, args.tol),
@@ -1175,12 +1224,16 @@ def main(argv=None) -> int:
                 "yourdfpy": lambda: check_yourdfpy(obj, configs, args.tol),
             }
             no_glb = not (obj.path / "object.glb").exists()
+            no_report = not (obj.path / "mesh_report.json").exists()
             for name in CHECKS:
                 if name in args.skip:
                     print(f"SKIP  {label}  {name}", flush=True)
                     continue
                 if name in ("glb", "gltf-validator") and no_glb and not args.require_glb:
                     print(f"SKIP  {label}  {name}: no object.glb (ground-truth folders have none; --require-glb makes this a failure)", flush=True)
+                    continue
+                if name == "mesh-volume" and no_report:
+                    print(f"SKIP  {label}  {name}: no mesh_report.json (not a reconstruction)", flush=True)
                     continue
                 run_check(report, label, name, todo[name])
     finally:

@@ -160,6 +160,7 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
         "object.urdf",
         "object.glb",
         "field.safetensors",
+        "mesh_report.json",
         "timings.json",
         "meshes/part_0.obj",
         "meshes/part_0.png",
@@ -175,6 +176,17 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
         assert_eq!(u.child, format!("part_{k}"));
         assert_eq!(u.kind, Some(j.kind));
         assert!((u.axis - j.axis.into_inner()).norm() < 1e-9 && (u.origin - j.pivot).norm() < 1e-9);
+    }
+    // mesh_report.json: one entry per part, naming its mesh as parts.json does.
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("mesh_report.json")).expect("mesh_report.json"),
+    )
+    .expect("json");
+    let entries = report["parts"].as_array().expect("parts");
+    assert_eq!(entries.len(), parts.parts.len());
+    for (k, e) in entries.iter().enumerate() {
+        assert_eq!(e["mesh"], format!("meshes/part_{k}.obj"));
+        assert!(e["closed"].is_boolean() && e["boundary_edges"].is_u64());
     }
     let gt = art_core::formats::parts_json::read_parts_json(&sample.join("gt/parts.json"), false)
         .expect("gt");
@@ -249,4 +261,93 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
     let err = fails(&["reconstruct", s(&dir.path().join("nocapture")), "-o", s(&bad)]);
     assert!(err.contains("transforms.json"), "{err}");
     assert!(!bad.exists());
+}
+
+/// Pixels that differ from the background by more than 0.2 in a channel.
+fn foreground(p: &Path, background: [u8; 3]) -> Vec<bool> {
+    let img = image::open(p).expect("png").to_rgb8();
+    img.pixels().map(|px| (0..3).any(|c| px[c].abs_diff(background[c]) > 51)).collect()
+}
+
+fn iou(a: &[bool], b: &[bool]) -> f64 {
+    let both = a.iter().zip(b).filter(|(x, y)| **x && **y).count();
+    let either = a.iter().zip(b).filter(|(x, y)| **x || **y).count();
+    both as f64 / either.max(1) as f64
+}
+
+#[test]
+fn render_field_volume_renders_a_reconstruction_where_its_meshes_are() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let data = dir.path().join("data");
+    ok(&[
+        "generate",
+        "--category",
+        "storage",
+        "--count",
+        "1",
+        "--views",
+        "4",
+        "--novel",
+        "0",
+        "--res",
+        "32",
+        "--sup-res",
+        "32",
+        "--split",
+        "test",
+        "-o",
+        s(&data),
+    ]);
+    let sample = std::fs::read_dir(&data).expect("ls").flatten().next().expect("sample").path();
+    let rec = dir.path().join("rec");
+    ok(&["reconstruct", s(&sample), "--mesh-res", "32", "-o", s(&rec)]);
+    let cameras = sample.join("transforms.json");
+    let (field, meshes) = (dir.path().join("field"), dir.path().join("meshes"));
+    let printed = ok(&[
+        "render",
+        s(&rec),
+        "--state",
+        "1",
+        "--cameras",
+        s(&cameras),
+        "--field",
+        "--gif",
+        "-o",
+        s(&field),
+    ]);
+    assert!(printed.contains("8 views + animation.gif"), "{printed}");
+    assert!(field.join("animation.gif").is_file());
+    ok(&["render", s(&rec), "--state", "1", "--cameras", s(&cameras), "-o", s(&meshes)]);
+    // The volume-rendered fields cover what the marching-cubes meshes cover.
+    // Measured here: IoU 0.69–0.79 per view (mean 0.74). Broken cameras
+    // give 0 and fields at twice their box size 0.42–0.47 (mean 0.45). (With
+    // the bundled smoke-test weights the moving parts barely show, so a
+    // wrong pose hardly changes the masks: art-recon's unit test
+    // `field_render_poses_parts_like_the_kinematics` checks the posing.)
+    let mut ious = vec![];
+    for i in 0..8 {
+        let (f, m) = (field.join(format!("view_{i}.png")), meshes.join(format!("view_{i}.png")));
+        assert_eq!(image_size(&f), (32, 32), "view_{i}.png");
+        let (ff, mf) = (foreground(&f, [255; 3]), foreground(&m, [255; 3]));
+        assert!(ff.iter().any(|&x| x), "view_{i}: the field render is empty");
+        ious.push(iou(&ff, &mf));
+    }
+    let mean = ious.iter().sum::<f64>() / ious.len() as f64;
+    let min = ious.iter().copied().fold(1.0, f64::min);
+    assert!(mean > 0.6 && min > 0.5, "field/mesh foreground IoU per view {ious:?}");
+
+    // Without field.safetensors (a ground truth): an error naming it.
+    let err = fails(&[
+        "render",
+        s(&sample.join("gt")),
+        "--state",
+        "0",
+        "--cameras",
+        s(&cameras),
+        "--field",
+        "-o",
+        s(&dir.path().join("bad")),
+    ]);
+    assert!(err.contains("field.safetensors") && err.contains("does not exist"), "{err}");
+    assert!(!dir.path().join("bad").exists());
 }
