@@ -351,3 +351,89 @@ fn render_field_volume_renders_a_reconstruction_where_its_meshes_are() {
     assert!(err.contains("field.safetensors") && err.contains("does not exist"), "{err}");
     assert!(!dir.path().join("bad").exists());
 }
+
+#[test]
+fn benchmark_a_small_split_beside_the_mean_prior() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let gen = |split: &str, count: &str, novel: &str, out: &Path| {
+        ok(&[
+            "generate",
+            "--category",
+            "all",
+            "--count",
+            count,
+            "--views",
+            "4",
+            "--novel",
+            novel,
+            "--res",
+            "64",
+            "--sup-res",
+            "64",
+            "--split",
+            split,
+            "-o",
+            s(out),
+        ]);
+    };
+    let (train, test) = (dir.path().join("train"), dir.path().join("test"));
+    gen("train", "2", "0", &train);
+    gen("test", "1", "2", &test);
+    let out = dir.path().join("bench");
+    let printed = ok(&[
+        "benchmark",
+        "--data",
+        s(&test),
+        "--baseline-data",
+        s(&train),
+        "--mesh-res",
+        "24",
+        "--limit",
+        "3",
+        "--no-lpips",
+        "-o",
+        s(&out),
+    ]);
+    assert!(printed.contains("## Overall: model vs mean-prior baseline"), "{printed}");
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(out.join("metrics.jsonl"))
+        .expect("metrics.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
+    assert_eq!(lines.len(), 3);
+    for l in &lines {
+        assert!(l["model"]["giou_dist"].is_number(), "{l}");
+        assert!(l["baseline"]["giou_dist"].is_number(), "{l}");
+        assert!(l["model"]["runtime_s"].is_number(), "{l}");
+        let sample = l["sample"].as_str().expect("sample");
+        assert!(out.join("recon").join(sample).join("object.urdf").is_file());
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report");
+    assert!(report.contains("given the category and the part count"));
+    for png in ["hist_giou_dist.png", "bars_giou_dist.png", "bars_chamfer.png"] {
+        assert!(out.join(png).is_file(), "{png}");
+    }
+    // A folder with no samples: an error, no output.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).expect("mkdir");
+    let bad = dir.path().join("bad");
+    let err = fails(&["benchmark", "--data", s(&empty), "-o", s(&bad)]);
+    assert!(err.contains("no dataset samples"), "{err}");
+    assert!(!bad.exists());
+}
+
+#[test]
+fn demo_runs_end_to_end_on_the_bundled_weights() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("demo");
+    let printed = ok(&["demo", "--seed", "4", "-o", s(&out)]);
+    assert!(printed.contains("seed 4"), "{printed}");
+    assert!(printed.contains("gIoU dist"), "{printed}");
+    for f in ["metrics.json", "contact_sheet.png", "reconstruction/object.urdf"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // Seed 4 picks the fifth articulated category and test object 0.
+    assert!(printed.contains("bucket_2000000_s0"), "{printed}");
+    let err = fails(&["demo", "--category", "static", "-o", s(&dir.path().join("x"))]);
+    assert!(err.contains("--category"), "{err}");
+}
