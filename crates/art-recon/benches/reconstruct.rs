@@ -3,8 +3,10 @@
 //! `art generate` defaults): a 2-part object (seed 5) and a 5-part one
 //! (seed 0, the README's main job), at the default mesh resolution.
 //! Prints the median seconds of each stage (read, preprocess, forward,
-//! meshing, export) and in total over N runs (after one warm-up run), and
-//! where the meshing went (SDF queries, marching cubes, colours, baking).
+//! meshing, export) and in total over N runs (after one warm-up run, whose
+//! times are printed too: the cost of a first run in a fresh process, as
+//! `art reconstruct` is), and where the meshing went (SDF queries, marching
+//! cubes, colours, baking).
 //!
 //! `cargo bench -p art-recon --bench reconstruct [-- --runs N] [-- --mesh-res R]`
 //! (default 5 runs, mesh resolution 96). The total is what
@@ -79,6 +81,7 @@ fn main() {
         let capture = sample(&tmp.path().join("data"), seed);
         let opts = ReconOptions { mesh_res, ..Default::default() };
         let mut all: Vec<Timings> = vec![];
+        let mut cold = Timings::default();
         let mut prof: Vec<[f64; 4]> = vec![];
         let (mut queries, mut triangles) = (0, 0);
         for run in 0..=runs {
@@ -88,7 +91,8 @@ fn main() {
             let out = tmp.path().join(format!("rec_{label}_{run}"));
             let t = write_reconstruction(&rec, &weights, &out, started).expect("write");
             if run == 0 {
-                continue; // warm-up
+                cold = t; // the warm-up: a first run in a fresh process, as `art reconstruct` is
+                continue;
             }
             all.push(t);
             let p = &rec.mesh_profile;
@@ -124,6 +128,10 @@ fn main() {
             mp(3),
             queries,
             triangles
+        );
+        println!(
+            "{:<8} {:>7.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} | (first run)",
+            "", cold.read, cold.preprocess, cold.forward, cold.mesh, cold.export, cold.total
         );
     }
     println!("(seconds; sdf = field queries inside marching cubes, mc = marching cubes and clean-up without them)");
