@@ -621,17 +621,20 @@ pub fn load_field(path: &Path, device: &Device) -> Result<FieldFile, ReconError>
 /// Settings of [`render_field`].
 #[derive(Debug, Clone)]
 pub struct FieldRenderOptions {
-    /// Samples per part per ray (default 64).
+    /// Samples per part per ray (default 64: against 128, half the colour
+    /// error of 32, at twice its cost).
     pub samples_per_part: usize,
     /// VolSDF's `β` (default 0.005, where training's annealing ends).
     pub beta: f64,
-    /// Rays per renderer call (default 4096), so memory stays bounded.
+    /// Rays per renderer call, so memory stays bounded (default 1024: at
+    /// 5 parts × 64 samples, 128² views rendered ~25% faster than with 4096,
+    /// measured on 2 cores).
     pub chunk: usize,
 }
 
 impl Default for FieldRenderOptions {
     fn default() -> Self {
-        FieldRenderOptions { samples_per_part: 64, beta: 0.005, chunk: 4096 }
+        FieldRenderOptions { samples_per_part: 64, beta: 0.005, chunk: 1024 }
     }
 }
 
