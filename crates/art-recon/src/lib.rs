@@ -3,7 +3,12 @@
 //! simulator"): read and check the capture, preprocess every view (mask crop,
 //! square, resize), one forward pass, articulation to physical values,
 //! marching cubes of every part's SDF inside its box with colours from the
-//! RGB field, and the files of FORMATS.md written atomically.
+//! RGB field (evaluated on the host, [`host_field`]), and the files of
+//! FORMATS.md written atomically (plus `mesh_report.json`, [`MeshReport`]).
+//!
+//! And back: [`load_field`] reads a reconstruction's `field.safetensors`,
+//! [`field_parts`] poses it like its `parts.json`, and [`render_field`]
+//! volume-renders it with `art-render` (`art render --field`).
 
 pub mod host_field;
 
