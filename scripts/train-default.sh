@@ -18,13 +18,25 @@ mkdir -p "$work"
 # Test split (seeds training never touches), with novel views for PSNR.
 "$art" generate --category all --count 15 --split test --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-test"
-resume() { [ -f "$1/checkpoint/state.json" ] && echo --resume || true; }
-"$art" train --preset tiny --data "$work/data-static" --stage pretrain --steps 600 \
-  --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 50 -o "$work/pretrain" \
-  $(resume "$work/pretrain")
+resume() { if [ -f "$1/checkpoint/state.json" ]; then echo --resume; fi; }
+# Across sessions: the committed state of the articulated run (weights/tiny
+# plus weights/tiny/resume) seeds RUN/checkpoint when the run folder is new,
+# so the run continues where the last session stopped.
+if [ ! -f "$work/articulated/checkpoint/state.json" ] && [ -f weights/tiny/resume/state.json ]; then
+  mkdir -p "$work/articulated/checkpoint"
+  cp weights/tiny/model.* weights/tiny/decoder.* weights/tiny/resume/* "$work/articulated/checkpoint/"
+  cp weights/tiny/training-metrics.jsonl "$work/articulated/metrics.jsonl"
+fi
+# Pre-training, unless the articulated stage (which starts from it) is under way.
+if [ ! -f "$work/articulated/checkpoint/state.json" ]; then
+  "$art" train --preset tiny --data "$work/data-static" --stage pretrain --steps 600 \
+    --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 50 --val-every 0 -o "$work/pretrain" \
+    --loss-weights lpips=0 $(resume "$work/pretrain")
+fi
 "$art" train --preset tiny --data "$work/data-train" --stage articulated \
   --steps "${ART_STEPS:-20000}" --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 100 \
   --val-every 500 --val "$work/data-test/storage_2000000_s0" \
-  --loss-weights bbox=2,motion=0.5 \
-  --init "$work/pretrain/checkpoint/model.safetensors" -o "$work/articulated" \
-  $(resume "$work/articulated")
+  --loss-weights bbox=2,motion=0.5,lpips=0 \
+  $( [ -f "$work/articulated/checkpoint/state.json" ] && echo --resume \
+     || echo --init "$work/pretrain/checkpoint/model.safetensors" ) \
+  -o "$work/articulated"

@@ -192,7 +192,7 @@ struct TrainArgs {
     loss_weights: Vec<String>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// cpu (burn's flex backend). GPU (wgpu) is not built in yet.
+    /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
     #[arg(long, default_value = "cpu")]
     device: String,
     /// Run folder: checkpoint/, metrics.jsonl, train.json.
@@ -412,9 +412,6 @@ fn model_info(preset: &str, views: usize, parts: usize) -> Result<()> {
 
 fn train(a: TrainArgs) -> Result<()> {
     use art_train::train::{Stage, TrainConfig, Trainer};
-    if a.device != "cpu" {
-        bail!("--device {}: only `cpu` is built in (the wgpu backend is not wired yet)", a.device);
-    }
     let model = art_model::ModelConfig::preset(&a.preset)
         .with_context(|| format!("--preset: expected paper, small or tiny, got `{}`", a.preset))?;
     let stage = match a.stage.as_str() {
@@ -438,7 +435,7 @@ fn train(a: TrainArgs) -> Result<()> {
             .with_context(|| format!("--loss-weights: `{value}` in `{kv}` is not a number"))?;
         cfg.weights.set(name.trim(), value).map_err(|e| anyhow::anyhow!("--loss-weights: {e}"))?;
     }
-    let device = burn::tensor::Device::flex().autodiff();
+    let device = art_model::device_by_name(&a.device)?.autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;
     if let Some(v) = a.val {
         trainer.set_validation_sample(v);

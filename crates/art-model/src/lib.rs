@@ -27,6 +27,24 @@ pub fn default_device() -> burn::tensor::Device {
     burn::tensor::Device::flex()
 }
 
+/// A device by name: `cpu` (flex) or, in a build with the `wgpu` cargo
+/// feature, `wgpu` (burn's WGPU backend on the adapter wgpu prefers: a
+/// high-power GPU, or `CUBECL_WGPU_DEFAULT_DEVICE`).
+pub fn device_by_name(name: &str) -> Result<burn::tensor::Device, ModelError> {
+    match name {
+        "cpu" => Ok(default_device()),
+        #[cfg(feature = "wgpu")]
+        "wgpu" => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+        #[cfg(not(feature = "wgpu"))]
+        "wgpu" => Err(ModelError::Config(
+            "--device wgpu: this binary was built without the `wgpu` feature; build it with \
+             `cargo build --release --features wgpu`"
+                .into(),
+        )),
+        other => Err(ModelError::Config(format!("--device: expected cpu or wgpu, got `{other}`"))),
+    }
+}
+
 /// Errors of the model crate.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {

@@ -17,8 +17,9 @@ pub struct LossWeights {
     pub rgb: f64,
     /// Per-part mask (opacity) MSE (1.0).
     pub mask: f64,
-    /// Per-part LPIPS on RGB crops (0.2). Not applied yet: the training loop
-    /// does not render image crops; `art-lpips` is ready for it.
+    /// Per-part LPIPS on RGB crops (0.2): one square crop per object and
+    /// step, around the object, rendered for every part (see
+    /// `TrainConfig::lpips_crop`).
     pub lpips: f64,
     /// Motion-type cross-entropy (0.1).
     pub motion: f64,

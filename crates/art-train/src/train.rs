@@ -51,6 +51,10 @@ pub enum TrainError {
 /// module initialisation in this file takes it.
 static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+fn default_lpips_crop() -> usize {
+    32
+}
+
 /// Decoded samples kept in memory by the loader (≈ 2 MB each at the tiny
 /// preset's resolutions).
 const CACHE_BUDGET: usize = 3000;
@@ -110,6 +114,10 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Checkpoint every this many steps (and at the end).
     pub checkpoint_every: usize,
+    /// Side of the square crop (pixels of the supervision images, at least
+    /// LPIPS' 31) for the LPIPS loss.
+    #[serde(default = "default_lpips_crop")]
+    pub lpips_crop: usize,
     /// Write a validation grid every this many steps (0: never).
     #[serde(default)]
     pub val_every: usize,
@@ -143,6 +151,7 @@ impl TrainConfig {
             seed: 0,
             checkpoint_every: 100,
             val_every: 0,
+            lpips_crop: default_lpips_crop(),
             cut_render_gradients: false,
         }
     }
@@ -185,6 +194,9 @@ pub struct StepMetrics {
     pub pivot: f32,
     pub dynamics: f32,
     pub existence: f32,
+    /// Per-part LPIPS of the step's crop (0 when the loss is off).
+    #[serde(default)]
+    pub lpips: f32,
     /// Per-part PSNR of the rendered rays (dB).
     pub psnr: f32,
     /// Mean absolute error of box, axis, pivot and dynamics.
@@ -283,10 +295,84 @@ pub(crate) fn joint_kinds(sample: &TrainSample) -> Vec<Option<JointKind>> {
         .collect()
 }
 
+/// A square `c × c` crop of one supervision view of state `t`, around a
+/// random foreground pixel (clamped inside the image): its rays and, per
+/// part, the target RGB on the background, `[P][c·c]` row-major.
+struct Crop {
+    rays: Vec<art_core::Ray>,
+    rgb: Vec<Vec<[f32; 3]>>,
+}
+
+fn pick_crop(sample: &TrainSample, t: usize, c: usize, rng: &mut ChaCha8Rng) -> Option<Crop> {
+    let views: Vec<&SupervisionView> = sample.supervision.iter().filter(|v| v.state == t).collect();
+    if views.is_empty() {
+        return None;
+    }
+    let v = views[rng.random_range(0..views.len())];
+    if v.width < c || v.height < c {
+        return None;
+    }
+    let foreground: Vec<usize> =
+        (0..v.width * v.height).filter(|&i| v.parts.iter().any(|p| p[i][3] > 0.5)).collect();
+    let centre = if foreground.is_empty() {
+        rng.random_range(0..v.width * v.height)
+    } else {
+        foreground[rng.random_range(0..foreground.len())]
+    };
+    let x0 = (centre % v.width).saturating_sub(c / 2).min(v.width - c);
+    let y0 = (centre / v.width).saturating_sub(c / 2).min(v.height - c);
+    let bg = sample.background;
+    let mut crop = Crop {
+        rays: Vec::with_capacity(c * c),
+        rgb: vec![Vec::with_capacity(c * c); sample.parts],
+    };
+    for y in y0..y0 + c {
+        for x in x0..x0 + c {
+            crop.rays.push(v.camera.ray_through(x as f64 + 0.5, y as f64 + 0.5));
+            for (k, part) in v.parts.iter().enumerate() {
+                let px = part[y * v.width + x];
+                crop.rgb[k].push(std::array::from_fn(|ch| px[ch] * px[3] + bg[ch] * (1.0 - px[3])));
+            }
+        }
+    }
+    Some(crop)
+}
+
+/// The LPIPS loss (paper Sec. 3.4, "Training objectives") of one crop: every
+/// part rendered alone over the crop against its per-part image, LPIPS
+/// averaged over the parts.
+#[allow(clippy::too_many_arguments)]
+fn lpips_crop_loss(
+    lpips: &art_lpips::Lpips,
+    net: &Trainable,
+    out: &art_model::ModelOutput,
+    sample: &TrainSample,
+    cfg: &TrainConfig,
+    options: &RenderOptions,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> Result<Option<Tensor<1>>, TrainError> {
+    let c = cfg.lpips_crop.max(art_lpips::MIN_SIZE);
+    let t = rng.random_range(0..net.model.config.states);
+    let Some(crop) = pick_crop(sample, t, c, rng) else { return Ok(None) };
+    let p = sample.parts;
+    let parts = Parts::from_model_output(out, t, joint_kinds(sample))?;
+    let r = render(&net.decoder, &parts, &Rays::from_core(&crop.rays, device), options)?;
+    let mut rgb = r.parts.rgb.reshape([p, c, c, 3]).permute([0, 3, 1, 2]);
+    if cfg.cut_render_gradients {
+        rgb = rgb.detach();
+    }
+    let target: Vec<f32> = crop.rgb.iter().flatten().flatten().copied().collect();
+    let target =
+        Tensor::<4>::from_data(TensorData::new(target, [p, c, c, 3]), device).permute([0, 3, 1, 2]);
+    Ok(Some(lpips.forward(rgb, target).mean().reshape([1])))
+}
+
 /// One optimisation step's losses for one object (a scalar tensor) and its
 /// metrics.
 fn object_losses(
     net: &Trainable,
+    lpips: Option<&art_lpips::Lpips>,
     sample: &TrainSample,
     cfg: &TrainConfig,
     step: usize,
@@ -355,6 +441,12 @@ fn object_losses(
         rgb_loss = rgb_loss / states as f64;
         mask_loss = mask_loss / states as f64;
     }
+    let lpips_loss = match lpips {
+        Some(l) if w.lpips > 0.0 => {
+            lpips_crop_loss(l, net, &out, sample, cfg, &options, rng, device)?.unwrap_or_else(zero)
+        }
+        _ => zero(),
+    };
     sync(device)?;
     split.render = clock.elapsed().as_secs_f64();
     let clock = std::time::Instant::now();
@@ -363,6 +455,7 @@ fn object_losses(
         if all_slots { existence_loss(full.existence.clone(), p, device) } else { zero() };
     let total = rgb_loss.clone() * w.rgb
         + mask_loss.clone() * w.mask
+        + lpips_loss.clone() * w.lpips
         + a.bbox.clone() * w.bbox
         + a.motion.clone() * w.motion
         + a.axis.clone() * w.axis
@@ -382,6 +475,7 @@ fn object_losses(
         pivot: scalar(&a.pivot),
         dynamics: scalar(&a.dynamics),
         existence: scalar(&existence),
+        lpips: scalar(&lpips_loss),
         psnr: -10.0 * rgb_mse.max(1e-10).log10(),
         articulation_error: articulation_error(&out, sample),
         ..Default::default()
@@ -438,6 +532,8 @@ pub struct Trainer {
     /// The sample of the validation grids (default: the first of the data).
     val_sample: Option<PathBuf>,
     val_loaded: Option<TrainSample>,
+    /// LPIPS (frozen, on the training device) when its loss weight is > 0.
+    lpips: Option<art_lpips::Lpips>,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -498,6 +594,12 @@ impl Trainer {
             .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.clip_norm)))
             .init();
         let loader = Prefetcher::new(samples.clone(), cfg.model.clone(), CACHE_BUDGET);
+        let lpips = if cfg.weights.lpips > 0.0 {
+            let path = art_lpips::Lpips::default_weights_path();
+            Some(art_lpips::Lpips::load(&path, &device).map_err(|e| ck_err(&path, e))?)
+        } else {
+            None
+        };
         let mut t = Trainer {
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             cfg,
@@ -510,6 +612,7 @@ impl Trainer {
             loader,
             val_sample: None,
             val_loaded: None,
+            lpips,
         };
         let ckpt = run.join("checkpoint");
         if resume && ckpt.join("state.json").is_file() {
@@ -544,8 +647,15 @@ impl Trainer {
         let mut total: Option<Tensor<1>> = None;
         let mut sum = StepMetrics::default();
         for sample in &samples {
-            let (loss, m) =
-                object_losses(&self.net, sample, &self.cfg, step, &mut self.rng, &self.device)?;
+            let (loss, m) = object_losses(
+                &self.net,
+                self.lpips.as_ref(),
+                sample,
+                &self.cfg,
+                step,
+                &mut self.rng,
+                &self.device,
+            )?;
             total = Some(match total {
                 None => loss,
                 Some(t) => t + loss,
@@ -732,6 +842,7 @@ fn accumulate(sum: &mut StepMetrics, m: &StepMetrics) {
     sum.pivot += m.pivot;
     sum.dynamics += m.dynamics;
     sum.existence += m.existence;
+    sum.lpips += m.lpips;
     sum.psnr += m.psnr;
     sum.articulation_error += m.articulation_error;
 }
@@ -747,6 +858,7 @@ fn scale(mut m: StepMetrics, k: f32) -> StepMetrics {
         &mut m.pivot,
         &mut m.dynamics,
         &mut m.existence,
+        &mut m.lpips,
         &mut m.psnr,
         &mut m.articulation_error,
     ] {
