@@ -129,6 +129,10 @@ done
 "$ART" reconstruct "$(ls -d "$WORK"/capture/*/ | head -n 1)" --mesh-res 32 -o "$WORK/reconstruction" >&2 \
   || die "\`art reconstruct\` failed"
 objects+=(--object "$WORK/reconstruction")
+# The demo (the README's first command), at its default mesh resolution: its
+# reconstructed URDF must load in MuJoCo and PyBullet too.
+"$ART" demo --seed 0 -o "$WORK/demo" >&2 || die "\`art demo\` failed"
+objects+=(--object "$WORK/demo/reconstruction")
 
 "$VENV/bin/python" "$SCRIPTS/interop.py" \
   --art "$ART" \
