@@ -563,15 +563,7 @@ fn mesh_views(obj: &art_core::ArticulatedObject, background: [f32; 3]) -> ViewRe
     let settings = RenderSettings { background, ..Default::default() };
     let mut renderer = Renderer::new();
     Box::new(move |cam, vals| {
-        let instances: Vec<MeshInstance<'_>> = obj
-            .parts
-            .iter()
-            .enumerate()
-            .filter_map(|(k, p)| {
-                p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(vals[k]), k as u8))
-            })
-            .collect();
-        Ok(renderer.render(&instances, cam, &settings))
+        Ok(renderer.render(&MeshInstance::object_at(obj, vals), cam, &settings))
     })
 }
 

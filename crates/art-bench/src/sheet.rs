@@ -24,16 +24,8 @@ fn object_tiles(
     camera: &art_core::camera::Camera,
     settings: &RenderSettings,
 ) -> (RgbImage, RgbImage) {
-    let values = obj.values_at_state(t);
-    let instances: Vec<MeshInstance<'_>> = obj
-        .parts
-        .iter()
-        .enumerate()
-        .filter_map(|(k, p)| {
-            p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(values[k]), k as u8))
-        })
-        .collect();
-    let r = renderer.render(&instances, camera, settings);
+    let r =
+        renderer.render(&MeshInstance::object_at(obj, &obj.values_at_state(t)), camera, settings);
     let (w, h) = (r.width, r.height);
     let rgb = to_image(w, h, |i| {
         std::array::from_fn(|c| (r.rgb[3 * i + c].clamp(0.0, 1.0) * 255.0).round() as u8)

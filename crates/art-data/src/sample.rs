@@ -129,15 +129,9 @@ pub fn posed_instances(
     t: usize,
     only: Option<usize>,
 ) -> Vec<MeshInstance<'_>> {
-    object
-        .parts
-        .iter()
-        .enumerate()
-        .filter(|(k, _)| only.is_none_or(|o| o == *k))
-        .filter_map(|(k, p)| {
-            let v = p.values.get(t).copied().unwrap_or(0.0);
-            p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(v), k as u8))
-        })
+    MeshInstance::object_at(object, &object.values_at_state(t))
+        .into_iter()
+        .filter(|i| only.is_none_or(|o| o == i.part as usize))
         .collect()
 }
 

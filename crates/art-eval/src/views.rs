@@ -100,15 +100,7 @@ pub fn render_novel_views(
         .map_init(Renderer::new, |renderer, i| {
             let frame = &capture.frames[i];
             let t = frame.state;
-            let instances: Vec<MeshInstance> = pred
-                .parts
-                .iter()
-                .enumerate()
-                .filter_map(|(k, p)| {
-                    let v = p.values.get(t).copied().unwrap_or(0.0);
-                    p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(v), k as u8))
-                })
-                .collect();
+            let instances = MeshInstance::object_at(pred, &pred.values_at_state(t));
             let r = renderer.render(&instances, &frame.camera, &settings);
             let img = capture.load_image(i)?;
             if (img.width, img.height) != (r.width, r.height) {

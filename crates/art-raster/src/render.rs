@@ -5,7 +5,7 @@
 use crate::clip::{ClipPlanes, ClipVert, MAX_POLY};
 use crate::raster::TriSetup;
 use art_core::camera::{Camera, Intrinsics};
-use art_core::{Isometry, TriMesh, Vec3};
+use art_core::{ArticulatedObject, Isometry, TriMesh, Vec3};
 
 /// One mesh placed in the world, rendered with the given part index.
 #[derive(Debug, Clone, Copy)]
@@ -28,6 +28,21 @@ impl<'a> MeshInstance<'a> {
     /// The mesh moved by `world_from_mesh`.
     pub fn posed(mesh: &'a TriMesh, world_from_mesh: Isometry, part: u8) -> Self {
         MeshInstance { mesh, world_from_mesh, part }
+    }
+
+    /// Every part of `object` that has a mesh, posed at its value in
+    /// `values` (one per part, in part order; a missing value is 0), tagged
+    /// with its part index.
+    pub fn object_at(object: &'a ArticulatedObject, values: &[f64]) -> Vec<Self> {
+        object
+            .parts
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| {
+                let v = values.get(k).copied().unwrap_or(0.0);
+                p.mesh.as_ref().map(|m| MeshInstance::posed(m, p.world_from_rest(v), k as u8))
+            })
+            .collect()
     }
 }
 
