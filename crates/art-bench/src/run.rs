@@ -5,7 +5,7 @@
 use crate::baseline::{BaselineError, MeanPrior};
 use art_core::formats::capture::Capture;
 use art_core::formats::parts_json::read_parts_json;
-use art_eval::{evaluate, evaluate_objects, EvalError, EvalOptions, Metrics};
+use art_eval::{evaluate_objects, evaluate_reconstruction, EvalError, EvalOptions, Metrics};
 use art_recon::{reconstruct, write_reconstruction, ReconError, ReconOptions, Weights};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -113,10 +113,15 @@ fn one_sample(
         std::fs::remove_dir_all(&out).map_err(|e| art_core::Error::io(&out, e))?;
     }
     write_reconstruction(&rec, weights, &out, started).map_err(recon_err)?;
-    let model = evaluate(&out, dir, &opts.eval).map_err(eval_err)?;
 
+    // The truth and the novel views, read once for the model and the baseline.
     let gt_path = dir.join("gt/parts.json");
     let gt = read_parts_json(&gt_path, true)?;
+    let novel_path = dir.join("novel/transforms.json");
+    let novel = (opts.eval.novel_views && novel_path.is_file())
+        .then(|| Capture::read(&novel_path))
+        .transpose()?;
+    let model = evaluate_reconstruction(&out, &gt, novel.as_ref(), &opts.eval).map_err(eval_err)?;
     let category = gt.category.clone().unwrap_or_else(|| {
         // Sample folders are named `<category>_<seed>_s<sequence>`.
         name.rsplitn(3, '_').last().unwrap_or(&name).to_string()
@@ -124,15 +129,9 @@ fn one_sample(
     let baseline = match prior.and_then(|p| p.predict(&category, gt.parts.len(), gt.state_count()))
     {
         None => None,
-        Some(pred) => {
-            let novel_path = dir.join("novel/transforms.json");
-            let novel = (opts.eval.novel_views && novel_path.is_file())
-                .then(|| Capture::read(&novel_path))
-                .transpose()?;
-            let m = evaluate_objects(&pred, &gt, novel.as_ref(), &opts.eval, &gt_path)
-                .map_err(eval_err)?;
-            Some(m)
-        }
+        Some(pred) => Some(
+            evaluate_objects(&pred, &gt, novel.as_ref(), &opts.eval, &gt_path).map_err(eval_err)?,
+        ),
     };
     Ok(Record { sample: name, category, parts: gt.parts.len(), model, baseline })
 }

@@ -5,12 +5,10 @@
 
 use art_core::formats::capture::Capture;
 use art_core::{ArticulatedObject, Error};
-use art_data::preview::part_color;
+use art_data::preview::{part_color, tile_grid, write_png};
 use art_raster::{MeshInstance, RenderSettings, Renderer};
 use image::{Rgb, RgbImage};
 use std::path::Path;
-
-const GAP: u32 = 2;
 
 fn to_image(w: u32, h: u32, f: impl Fn(usize) -> [u8; 3]) -> RgbImage {
     RgbImage::from_fn(w, h, |x, y| Rgb(f((y * w + x) as usize)))
@@ -73,20 +71,7 @@ pub fn comparison_sheet(
             }
         }
     }
-    let rows = [inputs, pred_row, gt_row];
-    let cols = rows.iter().map(Vec::len).max().unwrap_or(0) as u32;
-    let mut sheet = RgbImage::from_pixel(
-        (cols * (tile + GAP)).max(1),
-        (rows.len() as u32 * (tile + GAP)).max(1),
-        Rgb([40, 40, 40]),
-    );
-    for (r, row) in rows.iter().enumerate() {
-        for (c, img) in row.iter().enumerate() {
-            let (x, y) = (c as u32 * (tile + GAP), r as u32 * (tile + GAP));
-            image::imageops::replace(&mut sheet, img, x as i64, y as i64);
-        }
-    }
-    Ok(sheet)
+    Ok(tile_grid(&[inputs, pred_row, gt_row], tile))
 }
 
 /// Writes [`comparison_sheet`] as PNG to `out`, atomically.
@@ -97,10 +82,5 @@ pub fn write_comparison_sheet(
     tile: u32,
     out: &Path,
 ) -> Result<(), Error> {
-    let sheet = comparison_sheet(sample, pred, gt, tile)?;
-    let mut bytes = Vec::new();
-    sheet
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|source| Error::Image { path: out.to_path_buf(), source })?;
-    art_core::atomic::write_file(out, &bytes)
+    write_png(&comparison_sheet(sample, pred, gt, tile)?, out)
 }

@@ -59,6 +59,12 @@ pub fn contact_sheet(samples: &[&Path], tile: u32) -> Result<RgbImage, Error> {
         }
         rows.push(row);
     }
+    Ok(tile_grid(&rows, tile))
+}
+
+/// Rows of `tile × tile` images laid out on a dark grid, 2 pixels apart
+/// (rows may differ in length).
+pub fn tile_grid(rows: &[Vec<RgbImage>], tile: u32) -> RgbImage {
     let cols = rows.iter().map(Vec::len).max().unwrap_or(0) as u32;
     let gap = 2;
     let mut sheet = RgbImage::from_pixel(
@@ -76,7 +82,15 @@ pub fn contact_sheet(samples: &[&Path], tile: u32) -> Result<RgbImage, Error> {
             );
         }
     }
-    Ok(sheet)
+    sheet
+}
+
+/// Writes `img` as PNG to `out`, atomically.
+pub fn write_png(img: &RgbImage, out: &Path) -> Result<(), Error> {
+    let mut bytes = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|source| Error::Image { path: out.to_path_buf(), source })?;
+    art_core::atomic::write_file(out, &bytes)
 }
 
 /// Writes the sheet of every sample folder directly under `dataset` (sorted
@@ -95,11 +109,6 @@ pub fn write_contact_sheet(
     dirs.sort();
     dirs.truncate(limit);
     let refs: Vec<&Path> = dirs.iter().map(|p| p.as_path()).collect();
-    let sheet = contact_sheet(&refs, tile)?;
-    let mut bytes = Vec::new();
-    sheet
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|source| Error::Image { path: out.to_path_buf(), source })?;
-    art_core::atomic::write_file(out, &bytes)?;
+    write_png(&contact_sheet(&refs, tile)?, out)?;
     Ok(dirs.len())
 }

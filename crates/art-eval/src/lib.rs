@@ -267,19 +267,30 @@ pub fn evaluate(
     sample_dir: &Path,
     opts: &EvalOptions,
 ) -> Result<Metrics, EvalError> {
-    let pred_path = pred_dir.join("parts.json");
     let gt_path = sample_dir.join("gt").join("parts.json");
     let novel_path = sample_dir.join("novel").join("transforms.json");
-    let ((pred, gt), novel) = rayon::join(
-        || rayon::join(|| read_parts_json(&pred_path, true), || read_parts_json(&gt_path, true)),
+    let (gt, novel) = rayon::join(
+        || read_parts_json(&gt_path, true),
         || {
             (opts.novel_views && novel_path.is_file())
                 .then(|| Capture::read(&novel_path))
                 .transpose()
         },
     );
-    let (pred, gt, novel) = (with_box_meshes(pred?), gt?, novel?);
-    let mut m = evaluate_objects(&pred, &gt, novel.as_ref(), opts, &pred_path)?;
+    evaluate_reconstruction(pred_dir, &gt?, novel?.as_ref(), opts)
+}
+
+/// [`evaluate`] with the ground truth and the novel-view capture already
+/// read (for callers that score several predictions of one sample).
+pub fn evaluate_reconstruction(
+    pred_dir: &Path,
+    gt: &ArticulatedObject,
+    novel: Option<&Capture>,
+    opts: &EvalOptions,
+) -> Result<Metrics, EvalError> {
+    let pred_path = pred_dir.join("parts.json");
+    let pred = with_box_meshes(read_parts_json(&pred_path, true)?);
+    let mut m = evaluate_objects(&pred, gt, novel, opts, &pred_path)?;
     m.runtime_s = read_runtime(&pred_dir.join("timings.json"))?;
     Ok(m)
 }

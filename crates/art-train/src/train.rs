@@ -832,36 +832,36 @@ fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainErr
     Ok(net)
 }
 
+impl StepMetrics {
+    /// The per-object values that a batch averages, in one list (so adding a
+    /// metric means adding it here once).
+    fn averaged_mut(&mut self) -> [&mut f32; 12] {
+        [
+            &mut self.loss,
+            &mut self.rgb,
+            &mut self.mask,
+            &mut self.motion,
+            &mut self.bbox,
+            &mut self.axis,
+            &mut self.pivot,
+            &mut self.dynamics,
+            &mut self.existence,
+            &mut self.lpips,
+            &mut self.psnr,
+            &mut self.articulation_error,
+        ]
+    }
+}
+
 fn accumulate(sum: &mut StepMetrics, m: &StepMetrics) {
-    sum.loss += m.loss;
-    sum.rgb += m.rgb;
-    sum.mask += m.mask;
-    sum.motion += m.motion;
-    sum.bbox += m.bbox;
-    sum.axis += m.axis;
-    sum.pivot += m.pivot;
-    sum.dynamics += m.dynamics;
-    sum.existence += m.existence;
-    sum.lpips += m.lpips;
-    sum.psnr += m.psnr;
-    sum.articulation_error += m.articulation_error;
+    let mut m = m.clone();
+    for (s, v) in sum.averaged_mut().into_iter().zip(m.averaged_mut()) {
+        *s += *v;
+    }
 }
 
 fn scale(mut m: StepMetrics, k: f32) -> StepMetrics {
-    for v in [
-        &mut m.loss,
-        &mut m.rgb,
-        &mut m.mask,
-        &mut m.motion,
-        &mut m.bbox,
-        &mut m.axis,
-        &mut m.pivot,
-        &mut m.dynamics,
-        &mut m.existence,
-        &mut m.lpips,
-        &mut m.psnr,
-        &mut m.articulation_error,
-    ] {
+    for v in m.averaged_mut() {
         *v *= k;
     }
     m
