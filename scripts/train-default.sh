@@ -33,10 +33,17 @@ if [ ! -f "$work/articulated/checkpoint/state.json" ]; then
     --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 50 --val-every 0 -o "$work/pretrain" \
     --loss-weights lpips=0 $(resume "$work/pretrain")
 fi
-"$art" train --preset tiny --data "$work/data-train" --stage articulated \
-  --steps "${ART_STEPS:-20000}" --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 100 \
-  --val-every 500 --val "$work/data-test/storage_2000000_s0" \
-  --loss-weights bbox=2,motion=0.5,lpips=0 \
-  $( [ -f "$work/articulated/checkpoint/state.json" ] && echo --resume \
-     || echo --init "$work/pretrain/checkpoint/model.safetensors" ) \
-  -o "$work/articulated"
+# The articulated stage, in two phases with their own schedules (each phase
+# resumes the same run; docs/training.md says why the second one changed):
+#  1. steps 0–3,400 of a cosine planned over 20,000 steps, box ×2, motion 0.5;
+#  2. from 3,400 a cosine over 8,600 steps in all, box ×4, motion 1.
+articulated() {
+  "$art" train --preset tiny --data "$work/data-train" --stage articulated \
+    --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 100 \
+    --val-every 500 --val "$work/data-test/storage_2000000_s0" \
+    $( [ -f "$work/articulated/checkpoint/state.json" ] && echo --resume \
+       || echo --init "$work/pretrain/checkpoint/model.safetensors" ) \
+    -o "$work/articulated" "$@"
+}
+articulated --steps 20000 --stop-at 3400 --loss-weights bbox=2,motion=0.5,lpips=0
+articulated --steps "${ART_STEPS:-8600}" --loss-weights bbox=4,motion=1,lpips=0

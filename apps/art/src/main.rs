@@ -156,9 +156,13 @@ struct TrainArgs {
     /// Dataset folder (sample folders from `art generate`).
     #[arg(long)]
     data: PathBuf,
-    /// Total optimisation steps.
+    /// Total optimisation steps (the learning-rate and β schedules span them).
     #[arg(long, default_value_t = 1000)]
     steps: usize,
+    /// Stop (with a checkpoint) after this many steps, short of --steps: for
+    /// a run split across sessions; continue it later with --resume.
+    #[arg(long)]
+    stop_at: Option<usize>,
     /// pretrain (static objects: rendering + box losses) or articulated (all losses).
     #[arg(long, default_value = "articulated")]
     stage: String,
@@ -448,7 +452,7 @@ fn train(a: TrainArgs) -> Result<()> {
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_position(trainer.step as u64);
-    trainer.run(&mut |m| {
+    trainer.run_until(a.stop_at.unwrap_or(a.steps), &mut |m| {
         bar.set_position(m.step as u64 + 1);
         bar.set_message(format!(
             "loss {:.4} psnr {:.1} dB art-err {:.3} {:.2} s/step",

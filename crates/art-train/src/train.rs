@@ -721,18 +721,32 @@ impl Trainer {
     /// validation grid every `val_every` steps, calling `progress` after
     /// each step.
     pub fn run(&mut self, progress: &mut dyn FnMut(&StepMetrics)) -> Result<(), TrainError> {
+        self.run_until(self.cfg.steps, progress)
+    }
+
+    /// As [`Trainer::run`], but stops (with a checkpoint) once `stop` steps
+    /// are done, short of `cfg.steps`: the learning-rate and β schedules
+    /// still span `cfg.steps`, so a run split into sessions follows the same
+    /// curve as one that never stopped. A run already at or past `stop`
+    /// returns at once.
+    pub fn run_until(
+        &mut self,
+        stop: usize,
+        progress: &mut dyn FnMut(&StepMetrics),
+    ) -> Result<(), TrainError> {
+        let end = stop.min(self.cfg.steps);
         let log_path = self.run.join("metrics.jsonl");
         let mut log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&log_path)
             .map_err(|e| art_core::Error::io(&log_path, e))?;
-        while self.step < self.cfg.steps {
+        while self.step < end {
             let m = self.train_step()?;
             let line = serde_json::to_string(&m).map_err(|e| ck_err(&log_path, e))?;
             writeln!(log, "{line}").map_err(|e| art_core::Error::io(&log_path, e))?;
             progress(&m);
-            if self.step.is_multiple_of(self.cfg.checkpoint_every) || self.step == self.cfg.steps {
+            if self.step.is_multiple_of(self.cfg.checkpoint_every) || self.step == end {
                 self.save_checkpoint()?;
                 log.flush().map_err(|e| art_core::Error::io(&log_path, e))?;
                 crate::curves::write_curves(&self.run)?;

@@ -108,11 +108,9 @@ fn a_resumed_run_reaches_the_same_parameters() {
     first.checkpoint_every = 3;
     let mut a =
         Trainer::new(first.clone(), &data, &split_dir, false, None, dev()).expect("trainer");
-    for _ in 0..3 {
-        a.train_step().expect("step");
-    }
-    a.save_checkpoint().expect("checkpoint");
-    drop(a); // as if killed here
+    a.run_until(3, &mut |_| {}).expect("first session"); // checkpoints at 3
+    assert_eq!(a.step, 3);
+    drop(a); // as if the session ended here
     let mut b = Trainer::new(first, &data, &split_dir, true, None, dev()).expect("resume");
     assert_eq!(b.step, 3);
     b.run(&mut |_| {}).expect("run");
