@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The training plan of the bundled default weights (docs/training.md):
-# data, pre-training on static multi-part objects, then the articulated
-# stage initialised from it. Every step is deterministic (seeded) and
+# data, pre-training on static multi-part objects, the articulated stage
+# initialised from it, then the articulation-head refit on frozen tokens
+# (RUN/refit is the weights folder that weights/tiny holds). Every step is deterministic (seeded) and
 # resumable: run it again to continue where it stopped (each stage resumes
 # from RUN/checkpoint). Usage: scripts/train-default.sh [WORK_DIR]
 set -euo pipefail
@@ -19,12 +20,13 @@ mkdir -p "$work"
 "$art" generate --category all --count 15 --split test --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-test"
 resume() { if [ -f "$1/checkpoint/state.json" ]; then echo --resume; fi; }
-# Across sessions: the committed state of the articulated run (weights/tiny
-# plus weights/tiny/resume) seeds RUN/checkpoint when the run folder is new,
-# so the run continues where the last session stopped.
+# Across sessions: the committed state of the articulated run
+# (weights/tiny/resume: parameters with their ids, optimizer, step and RNG,
+# the run's model.json; the decoder beside it) seeds RUN/checkpoint when the
+# run folder is new, so the run continues where the last session stopped.
 if [ ! -f "$work/articulated/checkpoint/state.json" ] && [ -f weights/tiny/resume/state.json ]; then
   mkdir -p "$work/articulated/checkpoint"
-  cp weights/tiny/model.* weights/tiny/decoder.* weights/tiny/resume/* "$work/articulated/checkpoint/"
+  cp weights/tiny/decoder.* weights/tiny/resume/* "$work/articulated/checkpoint/"
   cp weights/tiny/training-metrics.jsonl "$work/articulated/metrics.jsonl"
 fi
 # Pre-training, unless the articulated stage (which starts from it) is under way.
@@ -33,10 +35,12 @@ if [ ! -f "$work/articulated/checkpoint/state.json" ]; then
     --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 50 --val-every 0 -o "$work/pretrain" \
     --loss-weights lpips=0 $(resume "$work/pretrain")
 fi
-# The articulated stage, in two phases with their own schedules (each phase
-# resumes the same run; docs/training.md says why the second one changed):
+# The articulated stage, in three phases with their own schedules (each
+# phase resumes the same run; docs/training.md says why they changed):
 #  1. steps 0–3,400 of a cosine planned over 20,000 steps, box ×2, motion 0.5;
-#  2. from 3,400 a cosine over 8,600 steps in all, box ×4, motion 1.
+#  2. from 3,400 a cosine over 8,600 steps in all, box ×4, motion 1;
+#  3. from 8,600 a warm restart: a cosine over 12,000 steps in all, box ×8
+#     (the bundled weights stopped it at ART_STOP, see docs/training.md).
 articulated() {
   "$art" train --preset tiny --data "$work/data-train" --stage articulated \
     --batch 4 --rays 256 --lr 1e-3 --checkpoint-every 100 \
@@ -46,4 +50,10 @@ articulated() {
     -o "$work/articulated" "$@"
 }
 articulated --steps 20000 --stop-at 3400 --loss-weights bbox=2,motion=0.5,lpips=0
-articulated --steps "${ART_STEPS:-8600}" --loss-weights bbox=4,motion=1,lpips=0
+articulated --steps 8600 --loss-weights bbox=4,motion=1,lpips=0
+articulated --steps 12000 --stop-at "${ART_STOP:-12000}" --loss-weights bbox=8,motion=1,lpips=0
+# The head refit: the network frozen, its articulation tokens of every
+# training sample cached, the articulation head (with the upper-limit output
+# added) trained on them; every 10th training object held out picks the epoch.
+"$art" refit --weights "$work/articulated/checkpoint" --data "$work/data-train" \
+  --epochs 150 -o "$work/refit"

@@ -38,12 +38,14 @@ fn joint_text(obj: &ArticulatedObject, k: usize) -> String {
     let values: Vec<String> = p.values.iter().map(|v| format!("{v:.2}")).collect();
     match (&p.joint, p.motion()) {
         (Some(j), m) => format!(
-            "{:<9} axis ({:+.2}, {:+.2}, {:+.2}) values [{}]",
+            "{:<9} axis ({:+.2}, {:+.2}, {:+.2}) values [{}] limits [{:.2}, {:.2}]",
             m.as_str(),
             j.axis.x,
             j.axis.y,
             j.axis.z,
-            values.join(", ")
+            values.join(", "),
+            j.limits[0],
+            j.limits[1]
         ),
         (None, Motion::Static) | (None, _) => "static".into(),
     }

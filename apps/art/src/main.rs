@@ -100,6 +100,10 @@ enum Command {
     },
     /// Train ART on a generated dataset (or continue a run with --resume).
     Train(TrainArgs),
+    /// Refit the articulation head of trained weights on the frozen
+    /// network's tokens of a training split (the bundled weights' last
+    /// stage, docs/training.md): writes a weights folder.
+    Refit(RefitArgs),
     /// Score a reconstruction against a dataset sample with the paper's
     /// metrics (FORMATS.md, "Metrics"); prints them and writes --json.
     Eval {
@@ -191,7 +195,7 @@ struct TrainArgs {
     #[arg(long)]
     val: Option<PathBuf>,
     /// Loss weights to change, e.g. `motion=0.5,bbox=2` (names: rgb, mask,
-    /// lpips, motion, bbox, axis, pivot, dynamics, existence).
+    /// lpips, motion, bbox, giou, axis, pivot, dynamics, existence, limit).
     #[arg(long, value_delimiter = ',')]
     loss_weights: Vec<String>,
     #[arg(long, default_value_t = 0)]
@@ -200,6 +204,45 @@ struct TrainArgs {
     #[arg(long, default_value = "cpu")]
     device: String,
     /// Run folder: checkpoint/, metrics.jsonl, train.json.
+    #[arg(short, long)]
+    out: PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
+struct RefitArgs {
+    /// Weights folder to start from (model.safetensors + decoder.safetensors,
+    /// e.g. RUN/checkpoint).
+    #[arg(long)]
+    weights: PathBuf,
+    /// Training split (sample folders from `art generate`); every 10th object
+    /// is held out to pick the epoch.
+    #[arg(long)]
+    data: PathBuf,
+    /// Passes over the cached tokens.
+    #[arg(long, default_value_t = 60)]
+    epochs: usize,
+    /// Rows (parts) per step.
+    #[arg(long, default_value_t = 256)]
+    batch: usize,
+    /// Peak learning rate (cosine to 5 %).
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    /// Loss weights to change from the refit's (box MSE 4, box gIoU 1,
+    /// motion 1, the training defaults otherwise), e.g. `bbox=8`.
+    #[arg(long, value_delimiter = ',')]
+    loss_weights: Vec<String>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Keep the cached tokens in this file (JSON), to refit the same weights
+    /// on the same data again without running the network (recomputed when
+    /// the file is of other weights or data).
+    #[arg(long)]
+    tokens: Option<PathBuf>,
+    /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// Output weights folder (written atomically): the model with the
+    /// refitted head, the decoder, refit.json, refit.jsonl, refit.png.
     #[arg(short, long)]
     out: PathBuf,
 }
@@ -260,6 +303,7 @@ fn main() -> Result<()> {
         Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
         Command::Generate(args) => generate(args)?,
         Command::Train(args) => train(args)?,
+        Command::Refit(args) => refit(args)?,
         Command::Render { object, state, values, cameras, field, gif, out } => {
             render(object, state, values, cameras, field, gif, out)?
         }
@@ -414,6 +458,80 @@ fn model_info(preset: &str, views: usize, parts: usize) -> Result<()> {
     Ok(())
 }
 
+/// Applies `--loss-weights name=value,…`.
+fn set_loss_weights(w: &mut art_train::losses::LossWeights, pairs: &[String]) -> Result<()> {
+    for kv in pairs {
+        let (name, value) = kv
+            .split_once('=')
+            .with_context(|| format!("--loss-weights: expected name=value, got `{kv}`"))?;
+        let value: f64 = value
+            .parse()
+            .with_context(|| format!("--loss-weights: `{value}` in `{kv}` is not a number"))?;
+        w.set(name.trim(), value).map_err(|e| anyhow::anyhow!("--loss-weights: {e}"))?;
+    }
+    Ok(())
+}
+
+fn refit(a: RefitArgs) -> Result<()> {
+    use art_train::refit::{refit_articulation_head, RefitConfig, RefitProgress};
+    let mut cfg = RefitConfig {
+        epochs: a.epochs,
+        batch: a.batch,
+        lr: a.lr,
+        seed: a.seed,
+        ..RefitConfig::default()
+    };
+    set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
+    let device = art_model::device_by_name(&a.device)?;
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {pos}/{len} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let epochs = cfg.epochs as u64;
+    let report = refit_articulation_head(
+        &a.weights,
+        &a.data,
+        &a.out,
+        &cfg,
+        a.tokens.as_deref(),
+        &device,
+        &mut |p| match p {
+            RefitProgress::Extract { done, total } => {
+                bar.set_length(*total as u64);
+                bar.set_position(*done as u64);
+                bar.set_message("samples: caching articulation tokens");
+            }
+            RefitProgress::Epoch(e) => {
+                if e.epoch == 0 {
+                    bar.set_length(epochs);
+                }
+                bar.set_position(e.epoch as u64);
+                bar.set_message(format!(
+                    "epochs: held-out loss {:.4} (box {:.4})",
+                    e.holdout.total, e.holdout.bbox
+                ));
+            }
+        },
+    )?;
+    bar.finish();
+    println!(
+        "refit: {} training samples ({} rows), {} held out ({} rows); tokens cached in {:.0} s",
+        report.train_samples,
+        report.train_rows,
+        report.holdout_samples,
+        report.holdout_rows,
+        report.extract_seconds
+    );
+    println!(
+        "held-out loss {:.4} → {:.4} (box {:.4} → {:.4}, motion {:.4} → {:.4}, axis {:.4} → {:.4}), epoch {} kept; weights in {}",
+        report.start.total, report.best.total, report.start.bbox, report.best.bbox,
+        report.start.motion, report.best.motion, report.start.axis, report.best.axis,
+        report.best_epoch, a.out.display()
+    );
+    Ok(())
+}
+
 fn train(a: TrainArgs) -> Result<()> {
     use art_train::train::{Stage, TrainConfig, Trainer};
     let model = art_model::ModelConfig::preset(&a.preset)
@@ -430,15 +548,7 @@ fn train(a: TrainArgs) -> Result<()> {
     cfg.seed = a.seed;
     cfg.checkpoint_every = a.checkpoint_every.max(1);
     cfg.val_every = a.val_every;
-    for kv in &a.loss_weights {
-        let (name, value) = kv
-            .split_once('=')
-            .with_context(|| format!("--loss-weights: expected name=value, got `{kv}`"))?;
-        let value: f64 = value
-            .parse()
-            .with_context(|| format!("--loss-weights: `{value}` in `{kv}` is not a number"))?;
-        cfg.weights.set(name.trim(), value).map_err(|e| anyhow::anyhow!("--loss-weights: {e}"))?;
-    }
+    set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
     let device = art_model::device_by_name(&a.device)?.autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;
     if let Some(v) = a.val {

@@ -68,6 +68,14 @@ pub struct ModelConfig {
     /// at run time with [`crate::ArtModel::attach_dino`].
     #[serde(default)]
     pub dino_features: usize,
+    /// Beyond the paper: the articulation head also predicts each joint's
+    /// upper limit, in the normalised units of `S` ([`crate::heads::remap_limit`]).
+    /// The paper predicts only the observed states' values, so a joint seen
+    /// half open gets a range that ends there; a simulator needs the range
+    /// the joint really has, and the evaluation poses boxes over it. Off in
+    /// the presets; `art refit` adds it (the bundled weights learn it there).
+    #[serde(default)]
+    pub limit_output: bool,
 }
 
 impl Default for ModelConfig {
@@ -104,6 +112,7 @@ impl ModelConfig {
             plane_channels: 32,
             radius: 1.0,
             dino_features: 0,
+            limit_output: false,
         }
     }
 
@@ -170,9 +179,10 @@ impl ModelConfig {
 
     /// Articulation head outputs: the paper's `14 + T` (centre 3, size 3,
     /// motion logits 2, axis 3, pivot 3, dynamics T) plus one existence logit
-    /// (beyond the paper, for `--parts auto`).
+    /// (beyond the paper, for `--parts auto`), and with `limit_output` one
+    /// upper-limit output (beyond the paper).
     pub fn articulation_outputs(&self) -> usize {
-        14 + self.states + 1
+        14 + self.states + 1 + usize::from(self.limit_output)
     }
 
     /// The kind of block `i`.

@@ -34,6 +34,14 @@ pub fn remap_dynamics(raw: Tensor<2>) -> Tensor<2> {
     sigmoid(raw) * 2.0 - 1.0
 }
 
+/// Upper joint limit `U = ψ(Û) ∈ (0, 1)`, in the normalised units of `S`
+/// (physical limit `2π·U` revolute, `2r·U` prismatic). Beyond the paper (see
+/// `ModelConfig::limit_output`); the sigmoid keeps it in the range that `S`
+/// can express for an opening motion (`S ≥ 0`).
+pub fn remap_limit(raw: Tensor<2>) -> Tensor<2> {
+    sigmoid(raw)
+}
+
 /// Part tokens → hexa-planes. Each of a slot's `3g²` plane tokens fills its
 /// cell of the ± planes of its pair with an `u × u` patch of `C` channels
 /// (a linear map per token, i.e. a transposed convolution with kernel and
@@ -66,7 +74,7 @@ impl PlaneHead {
 }
 
 /// Articulation token → the `14 + T` articulation outputs plus the existence
-/// logit, by a two-layer MLP.
+/// logit (and the upper limit, with `limit_output`), by a two-layer MLP.
 #[derive(Module, Debug)]
 pub struct ArticulationHead {
     pub fc1: Linear,
@@ -81,7 +89,7 @@ impl ArticulationHead {
         }
     }
 
-    /// `[P, dim]` → raw outputs `[P, 15 + T]`.
+    /// `[P, dim]` → raw outputs `[P, ModelConfig::articulation_outputs]`.
     pub fn forward(&self, tokens: Tensor<2>) -> Tensor<2> {
         self.fc2.forward(gelu(self.fc1.forward(tokens)))
     }

@@ -19,7 +19,7 @@ pub mod tokens;
 pub mod transformer;
 
 pub use config::{BlockKind, CrossDirection, ModelConfig};
-pub use model::{ArtModel, ModelOutput};
+pub use model::{ArtModel, Articulation, ModelOutput};
 pub use tokens::View;
 
 /// The default device: burn's `flex` CPU backend.

@@ -3,7 +3,8 @@
 
 use crate::config::ModelConfig;
 use crate::heads::{
-    remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, ArticulationHead, PlaneHead,
+    remap_axis, remap_center, remap_dynamics, remap_limit, remap_pivot, remap_size,
+    ArticulationHead, PlaneHead,
 };
 use crate::tokens::{ImageEncoder, View};
 use crate::transformer::Block;
@@ -33,6 +34,9 @@ pub struct ModelOutput {
     pub dynamics: Tensor<2>,
     /// Existence logits `[P]` (beyond the paper: for `--parts auto`).
     pub existence: Tensor<1>,
+    /// Normalised upper joint limits `[P, 1]` in `(0, 1)`, where the config
+    /// has `limit_output` (beyond the paper).
+    pub limit: Option<Tensor<2>>,
 }
 
 /// ART.
@@ -164,6 +168,27 @@ impl ArtModel {
         Ok((image, part_tokens))
     }
 
+    /// The articulation tokens `[parts, dim]` after the final norm: what
+    /// the articulation head reads (exposed so the head can be refitted on
+    /// cached tokens, see `art_train::refit`).
+    pub fn articulation_tokens(
+        &self,
+        views: &[View],
+        parts: usize,
+    ) -> Result<Tensor<2>, ModelError> {
+        let cfg = &self.config;
+        let (_, part_tokens) = self.tokens(views, parts)?;
+        let t = cfg.tokens_per_slot();
+        let x = self.norm.forward(part_tokens).reshape([parts, t, cfg.dim]);
+        Ok(x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]))
+    }
+
+    /// The articulation head and its remaps on articulation tokens
+    /// `[P, dim]` (paper Sec. 3.2, "Decoding part properties").
+    pub fn decode_articulation(&self, art_tokens: Tensor<2>) -> Articulation {
+        decode_articulation(&self.articulation_head, art_tokens, &self.config)
+    }
+
     /// One forward pass for an object with `parts` parts (the base included).
     pub fn forward(&self, views: &[View], parts: usize) -> Result<ModelOutput, ModelError> {
         let cfg = &self.config;
@@ -173,19 +198,70 @@ impl ArtModel {
         let plane_tokens = x.clone().narrow(1, 0, t - 1);
         let art_tokens = x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]);
         let planes = self.plane_head.forward(plane_tokens, cfg);
-        let raw = self.articulation_head.forward(art_tokens);
-        let r = cfg.radius;
-        let col = |start: usize, len: usize| raw.clone().narrow(1, start, len);
-        let t_states = cfg.states;
+        let a = self.decode_articulation(art_tokens);
         Ok(ModelOutput {
             planes,
-            center: remap_center(col(0, 3), r),
-            size: remap_size(col(3, 3), r),
-            motion_logits: col(6, 2),
-            axis: remap_axis(col(8, 3)),
-            pivot: remap_pivot(col(11, 3), r),
-            dynamics: remap_dynamics(col(14, t_states)),
-            existence: col(14 + t_states, 1).reshape([parts]),
+            center: a.center,
+            size: a.size,
+            motion_logits: a.motion_logits,
+            axis: a.axis,
+            pivot: a.pivot,
+            dynamics: a.dynamics,
+            existence: a.existence,
+            limit: a.limit,
         })
+    }
+}
+
+/// The articulation outputs of `P` parts: [`ModelOutput`] without the planes.
+#[derive(Debug, Clone)]
+pub struct Articulation {
+    pub center: Tensor<2>,
+    pub size: Tensor<2>,
+    pub motion_logits: Tensor<2>,
+    pub axis: Tensor<2>,
+    pub pivot: Tensor<2>,
+    pub dynamics: Tensor<2>,
+    pub existence: Tensor<1>,
+    pub limit: Option<Tensor<2>>,
+}
+
+impl ModelOutput {
+    /// The articulation outputs (tensor handles, no copy of the data).
+    pub fn articulation(&self) -> Articulation {
+        Articulation {
+            center: self.center.clone(),
+            size: self.size.clone(),
+            motion_logits: self.motion_logits.clone(),
+            axis: self.axis.clone(),
+            pivot: self.pivot.clone(),
+            dynamics: self.dynamics.clone(),
+            existence: self.existence.clone(),
+            limit: self.limit.clone(),
+        }
+    }
+}
+
+/// `head` on articulation tokens `[P, dim]`, its raw `15 + T` outputs split
+/// and remapped (the remaps of [`crate::heads`]).
+pub fn decode_articulation(
+    head: &ArticulationHead,
+    art_tokens: Tensor<2>,
+    cfg: &ModelConfig,
+) -> Articulation {
+    let parts = art_tokens.dims()[0];
+    let raw = head.forward(art_tokens);
+    let r = cfg.radius;
+    let col = |start: usize, len: usize| raw.clone().narrow(1, start, len);
+    let t_states = cfg.states;
+    Articulation {
+        center: remap_center(col(0, 3), r),
+        size: remap_size(col(3, 3), r),
+        motion_logits: col(6, 2),
+        axis: remap_axis(col(8, 3)),
+        pivot: remap_pivot(col(11, 3), r),
+        dynamics: remap_dynamics(col(14, t_states)),
+        existence: col(14 + t_states, 1).reshape([parts]),
+        limit: cfg.limit_output.then(|| remap_limit(col(15 + t_states, 1))),
     }
 }

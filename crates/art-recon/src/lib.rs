@@ -194,7 +194,10 @@ fn rows(t: &Tensor<2>) -> Vec<Vec<f64>> {
 
 /// Turns the network's outputs into an articulated object (no meshes yet):
 /// motion type by argmax, values `2π·S` / `2r·S`, prismatic pivot at the box
-/// centre, limits `[min(0, values), max(values)]` (FORMATS.md).
+/// centre, limits `[min(0, values), max(values)]` (FORMATS.md), or, where
+/// the model has the limit output (beyond the paper), `[min(0, values),
+/// max(values ∪ {U_phys})]` with `U_phys = 2π·U` / `2r·U`, so the range
+/// always covers the observed states.
 pub fn object_from_output(
     out: &ModelOutput,
     cfg: &ModelConfig,
@@ -208,6 +211,7 @@ pub fn object_from_output(
         rows(&out.dynamics),
         rows(&out.motion_logits),
     );
+    let upper = out.limit.as_ref().map(rows);
     let v3 = |r: &[f64]| Vec3::new(r[0], r[1], r[2]);
     let parts = (0..c.len())
         .map(|k| {
@@ -232,7 +236,11 @@ pub fn object_from_output(
             };
             let pivot = if kind == JointKind::Prismatic { bbox.center } else { v3(&pv[k]) };
             let lo = values.iter().copied().fold(0.0, f64::min);
-            let hi = values.iter().copied().fold(0.0, f64::max);
+            let observed = values.iter().copied().fold(0.0, f64::max);
+            let hi = match &upper {
+                Some(u) => observed.max(physical_from_normalised(kind, u[k][0], cfg.radius)),
+                None => observed,
+            };
             Part {
                 name: format!("part_{k}"),
                 bbox,
@@ -823,6 +831,46 @@ mod tests {
     /// The volume render poses each part where `art_core`'s forward
     /// kinematics (the mesh path's) puts it, seen through the camera as
     /// `Camera::project` sees it.
+    /// A model output of two parts (base, one revolute part) with the
+    /// given dynamics and, optionally, the upper-limit output.
+    fn output(dynamics: [f32; 2], limit: Option<f32>, device: &Device) -> ModelOutput {
+        let t2 = |v: Vec<f32>, cols: usize| {
+            let n = v.len() / cols;
+            Tensor::<2>::from_data(TensorData::new(v, [n, cols]), device)
+        };
+        ModelOutput {
+            planes: Tensor::zeros([2, 6, 1, 1, 1], device),
+            center: t2(vec![0.0; 6], 3),
+            size: t2(vec![0.5; 6], 3),
+            motion_logits: t2(vec![0.0, 0.0, 0.0, 1.0], 2),
+            axis: t2(vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 3),
+            pivot: t2(vec![0.0; 6], 3),
+            dynamics: t2(vec![0.0, 0.0, dynamics[0], dynamics[1]], 2),
+            existence: Tensor::zeros([2], device),
+            limit: limit.map(|u| t2(vec![0.0, u], 1)),
+        }
+    }
+
+    #[test]
+    fn limits_cover_the_states_and_the_predicted_upper_limit() {
+        let device = Device::flex();
+        let cfg = ModelConfig::tiny();
+        let limits = |dynamics, limit| {
+            let obj = object_from_output(&output(dynamics, limit, &device), &cfg, 2);
+            obj.parts[1].joint.expect("revolute").limits
+        };
+        let tau = std::f64::consts::TAU;
+        // Without the limit output: the observed range (FORMATS.md).
+        let [lo, hi] = limits([0.05, 0.1], None);
+        assert!(lo == 0.0 && (hi - 0.1 * tau).abs() < 1e-6, "{lo} {hi}");
+        // With it: up to the predicted limit, 2π·U …
+        let [lo, hi] = limits([0.05, 0.1], Some(0.25));
+        assert!(lo == 0.0 && (hi - 0.25 * tau).abs() < 1e-6, "{lo} {hi}");
+        // … but never short of an observed state.
+        let [_, hi] = limits([0.05, 0.1], Some(0.02));
+        assert!((hi - 0.1 * tau).abs() < 1e-6, "{hi}");
+    }
+
     #[test]
     fn field_render_poses_parts_like_the_kinematics() {
         let dev = Device::flex();

@@ -15,7 +15,7 @@ use art_model::{ModelConfig, View};
 use std::path::{Path, PathBuf};
 
 /// Articulation targets, one row per part.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Targets {
     pub center: Vec<[f32; 3]>,
     pub size: Vec<[f32; 3]>,
@@ -26,6 +26,9 @@ pub struct Targets {
     pub pivot: Vec<[f32; 3]>,
     /// Normalised dynamics `S` per state.
     pub dynamics: Vec<Vec<f32>>,
+    /// Normalised upper joint limit (units of `S`; 0 for static parts), the
+    /// target of the limit output (beyond the paper).
+    pub limit: Vec<f32>,
 }
 
 /// One supervision view: a camera at the supervision resolution and every
@@ -59,8 +62,24 @@ fn load_rgba(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), Error> {
     Ok((img.width() as usize, img.height() as usize, img.pixels().map(|p| p.0).collect()))
 }
 
-/// Reads a sample folder for training with the model's config.
-pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> {
+/// What the network reads of a sample and what its articulation head is
+/// supervised with — a [`TrainSample`] without the supervision images (the
+/// head refit's input, see [`crate::refit`]).
+#[derive(Debug, Clone)]
+pub struct SampleInputs {
+    pub dir: PathBuf,
+    pub category: Option<String>,
+    pub views: Vec<View>,
+    pub parts: usize,
+    pub targets: Targets,
+}
+
+/// The capture and ground truth of a sample folder, checked against the
+/// model's state count.
+fn read_capture_and_gt(
+    dir: &Path,
+    cfg: &ModelConfig,
+) -> Result<(Capture, art_core::ArticulatedObject), Error> {
     let cap = Capture::read(dir)?;
     let gt_path = dir.join("gt/parts.json");
     let gt = read_parts_json(&gt_path, false)?;
@@ -71,36 +90,23 @@ pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> 
             format!("the sample has {} states, the model {}", cap.state_count, cfg.states),
         ));
     }
-    let mut views = Vec::with_capacity(cap.frames.len());
-    let mut supervision = Vec::with_capacity(cap.frames.len());
-    for (i, f) in cap.frames.iter().enumerate() {
-        let img = cap.load_image(i)?;
-        let prepared = prepare_view(&img, &f.camera, cap.background, cfg.image_size);
-        views.push(View { rgb: prepared.rgb, camera: prepared.camera, state: f.state });
-        if f.part_images.len() != gt.parts.len() {
-            return Err(Error::field(
-                dir.join("transforms.json"),
-                format!("frames[{i}].part_paths"),
-                format!("has {} images, the object {} parts", f.part_images.len(), gt.parts.len()),
-            ));
-        }
-        let mut parts = Vec::with_capacity(gt.parts.len());
-        let (mut w, mut h) = (0, 0);
-        for p in &f.part_images {
-            let (pw, ph, px) = load_rgba(p)?;
-            (w, h) = (pw, ph);
-            parts.push(px);
-        }
-        let scale = w as f64 / f.camera.intrinsics.width as f64;
-        let camera = Camera {
-            intrinsics: f.camera.intrinsics.cropped_resized(0.0, 0.0, scale, w as u32, h as u32),
-            ..f.camera
-        };
-        supervision.push(SupervisionView { camera, state: f.state, width: w, height: h, parts });
-    }
+    Ok((cap, gt))
+}
+
+/// Frame `i` of the capture as the network's input view (preprocessed as
+/// `art reconstruct` does).
+fn input_view(cap: &Capture, i: usize, cfg: &ModelConfig) -> Result<View, Error> {
+    let f = &cap.frames[i];
+    let img = cap.load_image(i)?;
+    let prepared = prepare_view(&img, &f.camera, cap.background, cfg.image_size);
+    Ok(View { rgb: prepared.rgb, camera: prepared.camera, state: f.state })
+}
+
+/// The articulation targets of a ground-truth object.
+fn targets_of(gt: &art_core::ArticulatedObject, cfg: &ModelConfig) -> Targets {
     let r = gt.radius;
     let v3 = |v: art_core::Vec3| [v.x as f32, v.y as f32, v.z as f32];
-    let targets = Targets {
+    Targets {
         center: gt.parts.iter().map(|p| v3(p.bbox.center)).collect(),
         size: gt.parts.iter().map(|p| v3(p.bbox.size)).collect(),
         motion: gt
@@ -130,13 +136,64 @@ pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> 
                     .collect()
             })
             .collect(),
-    };
+        limit: gt
+            .parts
+            .iter()
+            .map(|p| {
+                p.joint.map_or(0.0, |j| normalised_from_physical(j.kind, j.limits[1], r) as f32)
+            })
+            .collect(),
+    }
+}
+
+/// Reads a sample folder's input views and articulation targets.
+pub fn load_inputs(dir: &Path, cfg: &ModelConfig) -> Result<SampleInputs, Error> {
+    let (cap, gt) = read_capture_and_gt(dir, cfg)?;
+    let views =
+        (0..cap.frames.len()).map(|i| input_view(&cap, i, cfg)).collect::<Result<_, _>>()?;
+    Ok(SampleInputs {
+        dir: dir.to_path_buf(),
+        category: gt.category.clone(),
+        views,
+        parts: gt.parts.len(),
+        targets: targets_of(&gt, cfg),
+    })
+}
+
+/// Reads a sample folder for training with the model's config.
+pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> {
+    let (cap, gt) = read_capture_and_gt(dir, cfg)?;
+    let mut views = Vec::with_capacity(cap.frames.len());
+    let mut supervision = Vec::with_capacity(cap.frames.len());
+    for (i, f) in cap.frames.iter().enumerate() {
+        views.push(input_view(&cap, i, cfg)?);
+        if f.part_images.len() != gt.parts.len() {
+            return Err(Error::field(
+                dir.join("transforms.json"),
+                format!("frames[{i}].part_paths"),
+                format!("has {} images, the object {} parts", f.part_images.len(), gt.parts.len()),
+            ));
+        }
+        let mut parts = Vec::with_capacity(gt.parts.len());
+        let (mut w, mut h) = (0, 0);
+        for p in &f.part_images {
+            let (pw, ph, px) = load_rgba(p)?;
+            (w, h) = (pw, ph);
+            parts.push(px);
+        }
+        let scale = w as f64 / f.camera.intrinsics.width as f64;
+        let camera = Camera {
+            intrinsics: f.camera.intrinsics.cropped_resized(0.0, 0.0, scale, w as u32, h as u32),
+            ..f.camera
+        };
+        supervision.push(SupervisionView { camera, state: f.state, width: w, height: h, parts });
+    }
     Ok(TrainSample {
         dir: dir.to_path_buf(),
         category: gt.category.clone(),
         views,
         parts: gt.parts.len(),
-        targets,
+        targets: targets_of(&gt, cfg),
         supervision,
         background: cap.background,
     })

@@ -190,10 +190,16 @@ pub struct StepMetrics {
     pub mask: f32,
     pub motion: f32,
     pub bbox: f32,
+    /// Box `1 − gIoU` at rest (logged whatever its weight).
+    #[serde(default)]
+    pub giou: f32,
     pub axis: f32,
     pub pivot: f32,
     pub dynamics: f32,
     pub existence: f32,
+    /// Upper-limit MSE (0 without the limit output).
+    #[serde(default)]
+    pub limit: f32,
     /// Per-part LPIPS of the step's crop (0 when the loss is off).
     #[serde(default)]
     pub lpips: f32,
@@ -401,6 +407,7 @@ fn object_losses(
             pivot: keep(full.pivot.clone()),
             dynamics: keep(full.dynamics.clone()),
             existence: full.existence.clone().narrow(0, 0, p),
+            limit: full.limit.clone().map(keep),
         }
     } else {
         full.clone()
@@ -450,17 +457,13 @@ fn object_losses(
     sync(device)?;
     split.render = clock.elapsed().as_secs_f64();
     let clock = std::time::Instant::now();
-    let a = articulation_losses(&out, &sample.targets, articulated, device);
+    let a = articulation_losses(&out.articulation(), &sample.targets, articulated, device);
     let existence =
         if all_slots { existence_loss(full.existence.clone(), p, device) } else { zero() };
     let total = rgb_loss.clone() * w.rgb
         + mask_loss.clone() * w.mask
         + lpips_loss.clone() * w.lpips
-        + a.bbox.clone() * w.bbox
-        + a.motion.clone() * w.motion
-        + a.axis.clone() * w.axis
-        + a.pivot.clone() * w.pivot
-        + a.dynamics.clone() * w.dynamics
+        + a.weighted(w)
         + existence.clone() * w.existence;
     let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
     let rgb_mse = scalar(&rgb_loss);
@@ -471,10 +474,12 @@ fn object_losses(
         mask: scalar(&mask_loss),
         motion: scalar(&a.motion),
         bbox: scalar(&a.bbox),
+        giou: scalar(&a.giou),
         axis: scalar(&a.axis),
         pivot: scalar(&a.pivot),
         dynamics: scalar(&a.dynamics),
         existence: scalar(&existence),
+        limit: scalar(&a.limit),
         lpips: scalar(&lpips_loss),
         psnr: -10.0 * rgb_mse.max(1e-10).log10(),
         articulation_error: articulation_error(&out, sample),
@@ -849,17 +854,19 @@ fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainErr
 impl StepMetrics {
     /// The per-object values that a batch averages, in one list (so adding a
     /// metric means adding it here once).
-    fn averaged_mut(&mut self) -> [&mut f32; 12] {
+    fn averaged_mut(&mut self) -> [&mut f32; 14] {
         [
             &mut self.loss,
             &mut self.rgb,
             &mut self.mask,
             &mut self.motion,
             &mut self.bbox,
+            &mut self.giou,
             &mut self.axis,
             &mut self.pivot,
             &mut self.dynamics,
             &mut self.existence,
+            &mut self.limit,
             &mut self.lpips,
             &mut self.psnr,
             &mut self.articulation_error,

@@ -1,0 +1,638 @@
+//! Refitting the articulation head on frozen tokens: a last training stage,
+//! beyond the paper, for a small compute budget.
+//!
+//! Why: in the joint run the articulation head shares every step with the
+//! rendering losses and sees each object a few times (≈ 8 passes over 5,600
+//! samples in ≈ 12 CPU-hours), at a learning rate that the cosine has
+//! already brought down; its box and joint losses were still falling when
+//! the run had to stop. The transformer's articulation tokens carry more
+//! than the head has learnt to read. Here the whole network is frozen, every
+//! training sample goes through it once, and its articulation tokens are
+//! cached (≈ 0.1 s a sample on the 2 cores); the two-layer head is then
+//! trained on the cache for many epochs (≈ 0.2 s an epoch), starting from
+//! its jointly trained weights, with the articulation losses of Sec. 3.4.
+//! The planes and the field decoder are untouched, but a part's field lives
+//! in its box (`x̂ = (x − centre)/(size/2)`), so the refitted boxes also move
+//! and rescale the part geometry: on the bundled run the box metrics gained
+//! far more than the surface lost (docs/training.md has both).
+//!
+//! Two outputs beyond the paper are learnt here: the upper joint limit
+//! (`ModelConfig::limit_output`, added to the head as a zero column so the
+//! other outputs start unchanged), and a gIoU term on the rest boxes
+//! ([`crate::losses::giou_loss`]) beside the box MSE.
+//!
+//! Held out: every `holdout_every`-th object (by sorted object name, a
+//! sample folder's name without its `_sN` sequence suffix, so that no
+//! sequence of a held-out object is trained on) scores each epoch; the
+//! epoch with the lowest held-out loss is kept, and the starting head is
+//! epoch 0 — so the refit never ships a head that does worse on held-out
+//! objects than the one it started from. The test split is never read.
+//!
+//! Existence: as in the joint run, every `existence_every`-th sample is also
+//! run with all slots, and those tokens train the existence logit (BCE).
+//!
+//! Losses are averaged over the rows (parts) of a minibatch rather than per
+//! object first: with batches of hundreds of rows the difference is a
+//! reweighting towards objects with more parts, which we accept.
+
+use crate::data::{load_inputs, sample_dirs, Targets};
+use crate::losses::{articulation_losses, binary_cross_entropy, LossWeights};
+use crate::train::TrainError;
+use art_model::heads::ArticulationHead;
+use art_model::model::decode_articulation;
+use art_model::{ArtModel, ModelConfig};
+use burn::module::Param;
+use burn::nn::Linear;
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamWConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// How the head is refitted (saved in `OUT/refit.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefitConfig {
+    /// Passes over the cached training rows.
+    pub epochs: usize,
+    /// Rows (parts) per optimisation step.
+    pub batch: usize,
+    /// Peak learning rate of a cosine decay over all steps, to 5 %.
+    pub lr: f64,
+    pub weight_decay: f32,
+    /// Every this-many-th object (sorted by name) is held out.
+    pub holdout_every: usize,
+    /// Every this-many-th sample is also run with all slots, for the
+    /// existence logit.
+    pub existence_every: usize,
+    /// The articulation terms of these weights are used (the rendering
+    /// terms do not apply).
+    pub weights: LossWeights,
+    pub seed: u64,
+}
+
+impl Default for RefitConfig {
+    fn default() -> Self {
+        RefitConfig {
+            epochs: 60,
+            batch: 256,
+            lr: 1e-3,
+            weight_decay: 0.05,
+            holdout_every: 10,
+            existence_every: 5,
+            weights: LossWeights { bbox: 4.0, giou: 1.0, motion: 1.0, ..LossWeights::default() },
+            seed: 0,
+        }
+    }
+}
+
+/// The articulation losses of a set of rows, unweighted, and their weighted
+/// total.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct HeadLosses {
+    pub total: f32,
+    pub bbox: f32,
+    pub giou: f32,
+    pub motion: f32,
+    pub axis: f32,
+    pub pivot: f32,
+    pub dynamics: f32,
+    pub existence: f32,
+    pub limit: f32,
+}
+
+/// One line of `OUT/refit.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefitEpoch {
+    /// 0: the starting head, before any step.
+    pub epoch: usize,
+    /// Mean of the steps' weighted losses over the epoch (0 at epoch 0).
+    pub train_loss: f32,
+    pub holdout: HeadLosses,
+    pub lr: f64,
+    pub seconds: f64,
+}
+
+/// What the refit did (in `OUT/refit.json` beside the config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefitReport {
+    pub config: RefitConfig,
+    /// The weights folder the network and the starting head came from.
+    pub source: PathBuf,
+    pub train_samples: usize,
+    pub holdout_samples: usize,
+    pub train_rows: usize,
+    pub holdout_rows: usize,
+    pub extract_seconds: f64,
+    /// The kept epoch (0: the starting head was not beaten).
+    pub best_epoch: usize,
+    pub start: HeadLosses,
+    pub best: HeadLosses,
+}
+
+/// Progress of a refit, for a progress bar.
+#[derive(Debug, Clone)]
+pub enum RefitProgress {
+    /// Tokens of `done` of `total` samples cached.
+    Extract {
+        done: usize,
+        total: usize,
+    },
+    Epoch(RefitEpoch),
+}
+
+/// Cached articulation tokens with their targets (one row per part).
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct Rows {
+    dim: usize,
+    tokens: Vec<f32>,
+    targets: Targets,
+}
+
+impl Rows {
+    fn len(&self) -> usize {
+        self.targets.center.len()
+    }
+
+    fn push(&mut self, tokens: &[f32], t: &Targets) {
+        self.tokens.extend_from_slice(tokens);
+        self.targets.center.extend_from_slice(&t.center);
+        self.targets.size.extend_from_slice(&t.size);
+        self.targets.motion.extend_from_slice(&t.motion);
+        self.targets.axis.extend_from_slice(&t.axis);
+        self.targets.pivot.extend_from_slice(&t.pivot);
+        self.targets.dynamics.extend(t.dynamics.iter().cloned());
+        self.targets.limit.extend_from_slice(&t.limit);
+    }
+
+    /// Rows `idx` as a token tensor and their targets.
+    fn select(&self, idx: &[usize], device: &Device) -> (Tensor<2>, Targets) {
+        let d = self.dim;
+        let flat: Vec<f32> =
+            idx.iter().flat_map(|&i| self.tokens[i * d..(i + 1) * d].iter().copied()).collect();
+        let x = Tensor::<2>::from_data(TensorData::new(flat, [idx.len(), d]), device);
+        let t = &self.targets;
+        let pick = |v: &[[f32; 3]]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let targets = Targets {
+            center: pick(&t.center),
+            size: pick(&t.size),
+            motion: idx.iter().map(|&i| t.motion[i]).collect(),
+            axis: pick(&t.axis),
+            pivot: pick(&t.pivot),
+            dynamics: idx.iter().map(|&i| t.dynamics[i].clone()).collect(),
+            limit: idx.iter().map(|&i| t.limit[i]).collect(),
+        };
+        (x, targets)
+    }
+}
+
+/// Cached all-slot tokens of the non-base slots with their existence targets.
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct ExistenceRows {
+    dim: usize,
+    tokens: Vec<f32>,
+    target: Vec<f32>,
+}
+
+impl ExistenceRows {
+    fn select(&self, idx: &[usize], device: &Device) -> (Tensor<2>, Vec<f32>) {
+        let d = self.dim;
+        let flat: Vec<f32> =
+            idx.iter().flat_map(|&i| self.tokens[i * d..(i + 1) * d].iter().copied()).collect();
+        let x = Tensor::<2>::from_data(TensorData::new(flat, [idx.len(), d]), device);
+        (x, idx.iter().map(|&i| self.target[i]).collect())
+    }
+}
+
+/// Every cached row of a refit, and what they were computed from.
+#[derive(Debug, Serialize, Deserialize)]
+struct TokenCache {
+    /// FNV-1a of the network's weights and config, the sample names and the
+    /// split settings.
+    fingerprint: String,
+    train: Rows,
+    holdout: Rows,
+    train_e: ExistenceRows,
+    holdout_e: ExistenceRows,
+    extract_seconds: f64,
+}
+
+fn fingerprint(weights: &Path, dirs: &[PathBuf], cfg: &RefitConfig) -> Result<String, TrainError> {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for name in ["model.safetensors", "model.json"] {
+        let p = weights.join(name);
+        eat(&std::fs::read(&p).map_err(|e| art_core::Error::io(&p, e))?);
+    }
+    for d in dirs {
+        eat(d.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
+        eat(b"/");
+    }
+    eat(format!("{} {}", cfg.holdout_every, cfg.existence_every).as_bytes());
+    Ok(format!("{h:016x}"))
+}
+
+/// Runs the frozen network over every sample and keeps its articulation
+/// tokens (and, for every `existence_every`-th sample, the all-slot tokens).
+fn extract_tokens(
+    frozen: &ArtModel,
+    dirs: &[PathBuf],
+    held: &[bool],
+    cfg: &RefitConfig,
+    fingerprint: String,
+    progress: &mut dyn FnMut(&RefitProgress),
+) -> Result<TokenCache, TrainError> {
+    let clock = std::time::Instant::now();
+    let mcfg = &frozen.config;
+    let dim = mcfg.dim;
+    let (mut train, mut holdout) =
+        (Rows { dim, ..Rows::default() }, Rows { dim, ..Rows::default() });
+    let (mut train_e, mut holdout_e) =
+        (ExistenceRows { dim, ..Default::default() }, ExistenceRows { dim, ..Default::default() });
+    for (i, dir) in dirs.iter().enumerate() {
+        let s = load_inputs(dir, mcfg)?;
+        let tokens = tensor_values(frozen.articulation_tokens(&s.views, s.parts)?);
+        let (rows, erows) =
+            if held[i] { (&mut holdout, &mut holdout_e) } else { (&mut train, &mut train_e) };
+        rows.push(&tokens, &s.targets);
+        if cfg.existence_every > 0 && i % cfg.existence_every == 0 && s.parts < mcfg.slots {
+            let all = tensor_values(frozen.articulation_tokens(&s.views, mcfg.slots)?);
+            for k in 1..mcfg.slots {
+                erows.tokens.extend_from_slice(&all[k * dim..(k + 1) * dim]);
+                erows.target.push(if k < s.parts { 1.0 } else { 0.0 });
+            }
+        }
+        progress(&RefitProgress::Extract { done: i + 1, total: dirs.len() });
+    }
+    Ok(TokenCache {
+        fingerprint,
+        train,
+        holdout,
+        train_e,
+        holdout_e,
+        extract_seconds: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// A sample folder's object: its name without a trailing `_sN`.
+fn object_name(dir: &Path) -> String {
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    match name.rsplit_once("_s") {
+        Some((obj, seq)) if !seq.is_empty() && seq.bytes().all(|b| b.is_ascii_digit()) => {
+            obj.to_string()
+        }
+        _ => name,
+    }
+}
+
+/// Which samples are held out: those of every `every`-th object by name.
+fn holdout_mask(dirs: &[PathBuf], every: usize) -> Vec<bool> {
+    let objects: BTreeSet<String> = dirs.iter().map(|d| object_name(d)).collect();
+    let held: BTreeSet<&String> = objects
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| every > 0 && i % every == 0)
+        .map(|e| e.1)
+        .collect();
+    dirs.iter().map(|d| held.contains(&object_name(d))).collect()
+}
+
+fn tensor_values(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().iter::<f32>().collect()
+}
+
+/// The weighted articulation losses of `head` on rows `idx` (and existence
+/// rows `eidx`), as a scalar tensor and its parts.
+fn head_losses(
+    head: &ArticulationHead,
+    cfg: &ModelConfig,
+    weights: &LossWeights,
+    rows: (&Rows, &[usize]),
+    existence: (&ExistenceRows, &[usize]),
+    device: &Device,
+) -> (Tensor<1>, HeadLosses) {
+    let (x, targets) = rows.0.select(rows.1, device);
+    let a = articulation_losses(&decode_articulation(head, x, cfg), &targets, true, device);
+    let e = if existence.1.is_empty() {
+        Tensor::<1>::zeros([1], device)
+    } else {
+        let (x, y) = existence.0.select(existence.1, device);
+        binary_cross_entropy(decode_articulation(head, x, cfg).existence, &y, device)
+    };
+    let total = a.weighted(weights) + e.clone() * weights.existence;
+    let s = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
+    let parts = HeadLosses {
+        total: s(&total),
+        bbox: s(&a.bbox),
+        giou: s(&a.giou),
+        motion: s(&a.motion),
+        axis: s(&a.axis),
+        pivot: s(&a.pivot),
+        dynamics: s(&a.dynamics),
+        existence: s(&e),
+        limit: s(&a.limit),
+    };
+    (total, parts)
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Checkpoint { path: path.to_path_buf(), message: e.to_string() }
+}
+
+/// Refits the articulation head of the weights folder `weights` (as
+/// `art train` writes `RUN/checkpoint/`: `model.safetensors` + `.json`,
+/// `decoder.safetensors` + `.json`) on the samples of `data`, and writes a
+/// weights folder to `out` (atomically): the same network and decoder with
+/// the refitted head, plus `refit.json` (config and report),
+/// `refit.jsonl` (one line per epoch) and `refit.png` (the held-out loss).
+/// `tokens_file`: where to keep the cached tokens between refits of the
+/// same weights on the same data (JSON; recomputed when it is of other
+/// weights, data or split). `device` is a plain (non-autodiff) device.
+pub fn refit_articulation_head(
+    weights: &Path,
+    data: &Path,
+    out: &Path,
+    cfg: &RefitConfig,
+    tokens_file: Option<&Path>,
+    device: &Device,
+    progress: &mut dyn FnMut(&RefitProgress),
+) -> Result<RefitReport, TrainError> {
+    if cfg.epochs == 0 || cfg.batch == 0 {
+        return Err(TrainError::Invalid("refit: epochs and batch must be at least 1".into()));
+    }
+    let model_path = weights.join("model.safetensors");
+    let frozen = art_model::checkpoint::load(&model_path, None, device)?;
+    let mcfg = frozen.config.clone();
+    let dirs = sample_dirs(data)?;
+    if dirs.is_empty() {
+        return Err(TrainError::Invalid(format!(
+            "{}: no dataset samples (folders with transforms.json and gt/parts.json)",
+            data.display()
+        )));
+    }
+    let held = holdout_mask(&dirs, cfg.holdout_every);
+    if held.iter().all(|h| *h) || !held.iter().any(|h| *h) {
+        return Err(TrainError::Invalid(format!(
+            "{}: refit needs objects both to train on and to hold out ({} samples, every {}-th object held out)",
+            data.display(),
+            dirs.len(),
+            cfg.holdout_every
+        )));
+    }
+    // 1. The tokens: from the cache file when it is of this network, data
+    // and split, else computed (and written there).
+    let fingerprint = fingerprint(weights, &dirs, cfg)?;
+    let cached = match tokens_file {
+        Some(f) if f.is_file() => {
+            let text = std::fs::read_to_string(f).map_err(|e| art_core::Error::io(f, e))?;
+            let c: TokenCache = serde_json::from_str(&text).map_err(|e| io_err(f, e))?;
+            (c.fingerprint == fingerprint).then_some(c)
+        }
+        _ => None,
+    };
+    let tokens = match cached {
+        Some(c) => c,
+        None => {
+            let c = extract_tokens(&frozen, &dirs, &held, cfg, fingerprint, progress)?;
+            if let Some(f) = tokens_file {
+                let text = serde_json::to_string(&c).map_err(|e| io_err(f, e))?;
+                art_core::atomic::write_file(f, text.as_bytes())?;
+            }
+            c
+        }
+    };
+    drop(frozen);
+    let TokenCache { train, holdout, train_e, holdout_e, extract_seconds, .. } = tokens;
+
+    // 2. Train the head on the cache, from its jointly trained weights.
+    let ad = device.clone().autodiff();
+    let mut model = art_model::checkpoint::load(&model_path, None, &ad)?;
+    let mut head = model.articulation_head.clone();
+    if !mcfg.limit_output {
+        head = with_limit_output(head, &ad);
+        model.config.limit_output = true;
+    }
+    let mcfg = model.config.clone();
+    let mut optim = AdamWConfig::new()
+        .with_beta_1(0.9)
+        .with_beta_2(0.95)
+        .with_weight_decay(cfg.weight_decay)
+        .with_grad_clipping(Some(GradientClippingConfig::Norm(1.0)))
+        .init();
+    let all_holdout: Vec<usize> = (0..holdout.len()).collect();
+    let all_holdout_e: Vec<usize> = (0..holdout_e.target.len()).collect();
+    let score = |h: &ArticulationHead| {
+        head_losses(
+            h,
+            &mcfg,
+            &cfg.weights,
+            (&holdout, &all_holdout),
+            (&holdout_e, &all_holdout_e),
+            &ad,
+        )
+        .1
+    };
+    let start = score(&head);
+    let mut lines = Vec::with_capacity(cfg.epochs + 1);
+    let first = RefitEpoch { epoch: 0, train_loss: 0.0, holdout: start, lr: 0.0, seconds: 0.0 };
+    progress(&RefitProgress::Epoch(first.clone()));
+    lines.push(first);
+    let (mut best, mut best_epoch, mut best_head) = (start, 0, head.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let steps_per_epoch = train.len().div_ceil(cfg.batch);
+    let total_steps = (steps_per_epoch * cfg.epochs).max(1);
+    // Existence rows per step, so one epoch also passes over them once.
+    let e_batch = train_e.target.len().div_ceil(steps_per_epoch.max(1));
+    let mut step = 0usize;
+    for epoch in 1..=cfg.epochs {
+        let clock = std::time::Instant::now();
+        let mut order: Vec<usize> = (0..train.len()).collect();
+        order.shuffle(&mut rng);
+        let mut e_order: Vec<usize> = (0..train_e.target.len()).collect();
+        e_order.shuffle(&mut rng);
+        let mut sum = 0.0f64;
+        let mut lr = cfg.lr;
+        for (b, idx) in order.chunks(cfg.batch).enumerate() {
+            let e_idx: Vec<usize> =
+                e_order.iter().skip(b * e_batch).take(e_batch).copied().collect();
+            let (loss, parts) =
+                head_losses(&head, &mcfg, &cfg.weights, (&train, idx), (&train_e, &e_idx), &ad);
+            if !parts.total.is_finite() {
+                return Err(TrainError::NonFinite { step, value: parts.total });
+            }
+            sum += parts.total as f64;
+            let grads = GradientsParams::from_grads(loss.backward(), &head);
+            let progress_frac = step as f64 / total_steps as f64;
+            lr =
+                cfg.lr * (0.05 + 0.95 * 0.5 * (1.0 + (std::f64::consts::PI * progress_frac).cos()));
+            head = optim.step(lr, head, grads);
+            step += 1;
+        }
+        let holdout_losses = score(&head);
+        let line = RefitEpoch {
+            epoch,
+            train_loss: (sum / steps_per_epoch.max(1) as f64) as f32,
+            holdout: holdout_losses,
+            lr,
+            seconds: clock.elapsed().as_secs_f64(),
+        };
+        if holdout_losses.total < best.total {
+            (best, best_epoch, best_head) = (holdout_losses, epoch, head.clone());
+        }
+        progress(&RefitProgress::Epoch(line.clone()));
+        lines.push(line);
+    }
+
+    // 3. Write the weights folder.
+    model.articulation_head = best_head;
+    let report = RefitReport {
+        config: cfg.clone(),
+        source: weights.to_path_buf(),
+        train_samples: held.iter().filter(|h| !**h).count(),
+        holdout_samples: held.iter().filter(|h| **h).count(),
+        train_rows: train.len(),
+        holdout_rows: holdout.len(),
+        extract_seconds,
+        best_epoch,
+        start,
+        best,
+    };
+    write_refit(&model, weights, out, &report, &lines)?;
+    Ok(report)
+}
+
+/// `lin` grown to `[inputs, outputs]` (each at least its current size):
+/// the current weights in the top-left block, `fill(i, j)` for the new
+/// weights, zero for the new biases. Rebuilt from values, so the parameters
+/// are leaves of their own.
+fn grow_linear(
+    lin: Linear,
+    inputs: usize,
+    outputs: usize,
+    mut fill: impl FnMut(usize, usize) -> f32,
+    device: &Device,
+) -> Linear {
+    let [d, n] = lin.weight.dims();
+    let w: Vec<f32> = lin.weight.val().into_data().iter::<f32>().collect();
+    let mut grown = Vec::with_capacity(inputs * outputs);
+    for i in 0..inputs {
+        for j in 0..outputs {
+            grown.push(if i < d && j < n { w[i * n + j] } else { fill(i, j) });
+        }
+    }
+    let weight = Tensor::<2>::from_data(TensorData::new(grown, [inputs, outputs]), device);
+    let bias = lin.bias.map(|b| {
+        let mut v: Vec<f32> = b.val().into_data().iter::<f32>().collect();
+        v.resize(outputs, 0.0);
+        Param::from_tensor(Tensor::<1>::from_data(TensorData::new(v, [outputs]), device))
+    });
+    Linear { weight: Param::from_tensor(weight), bias }
+}
+
+/// `head` with one more output, the upper limit (`ModelConfig::limit_output`),
+/// appended after the existing ones: a zero column and bias, so every other
+/// output is unchanged and the limit starts at `ψ(0) = ½`.
+fn with_limit_output(head: ArticulationHead, device: &Device) -> ArticulationHead {
+    let [h, n] = head.fc2.weight.dims();
+    ArticulationHead { fc1: head.fc1, fc2: grow_linear(head.fc2, h, n + 1, |_, _| 0.0, device) }
+}
+
+fn write_refit(
+    model: &ArtModel,
+    weights: &Path,
+    out: &Path,
+    report: &RefitReport,
+    lines: &[RefitEpoch],
+) -> Result<(), TrainError> {
+    let dir = art_core::atomic::AtomicDir::create(out)?;
+    let p = dir.path();
+    art_model::checkpoint::save(model, &p.join("model.safetensors"))?;
+    for name in ["decoder.safetensors", "decoder.json"] {
+        let from = weights.join(name);
+        std::fs::copy(&from, p.join(name)).map_err(|e| art_core::Error::io(&from, e))?;
+    }
+    let text = serde_json::to_string_pretty(report).map_err(|e| io_err(p, e))?;
+    std::fs::write(p.join("refit.json"), text).map_err(|e| art_core::Error::io(p, e))?;
+    let log = p.join("refit.jsonl");
+    let mut f = std::fs::File::create(&log).map_err(|e| art_core::Error::io(&log, e))?;
+    for l in lines {
+        let s = serde_json::to_string(l).map_err(|e| io_err(&log, e))?;
+        writeln!(f, "{s}").map_err(|e| art_core::Error::io(&log, e))?;
+    }
+    // Epoch 0 (the starting head) has a held-out score but no training loss.
+    let series = |name: &str, from: usize, v: fn(&RefitEpoch) -> f32| {
+        let points = lines.iter().filter(|l| l.epoch >= from);
+        art_plot::Series::new(name, points.map(|l| (l.epoch as f64, v(l) as f64)).collect())
+    };
+    let png = p.join("refit.png");
+    art_plot::line_chart(
+        &png,
+        "Articulation-head refit",
+        "epoch",
+        "weighted articulation loss",
+        &[
+            series("train (mean over the epoch)", 1, |l| l.train_loss),
+            series("held-out objects", 0, |l| l.holdout.total),
+            series("held-out box", 0, |l| l.holdout.bbox),
+        ],
+        true,
+    )
+    .map_err(|e| io_err(&png, e))?;
+    dir.commit()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn object_names_drop_the_sequence_suffix_only() {
+        assert_eq!(object_name(Path::new("d/storage_2000000_s0")), "storage_2000000");
+        assert_eq!(object_name(Path::new("d/storage_2000000_s12")), "storage_2000000");
+        assert_eq!(object_name(Path::new("d/my_sample")), "my_sample");
+        assert_eq!(object_name(Path::new("d/oven_s")), "oven_s");
+    }
+
+    #[test]
+    fn growing_the_head_keeps_its_outputs() {
+        let device = Device::flex();
+        let cfg = ModelConfig { dim: 16, ..ModelConfig::tiny() };
+        device.seed(3);
+        let head = ArticulationHead::new(&cfg, &device);
+        let x = Tensor::<2>::random([5, 16], burn::tensor::Distribution::Default, &device);
+        let before = tensor_values(head.forward(x.clone()));
+        let n = cfg.articulation_outputs();
+        let grown = with_limit_output(head, &device);
+        assert_eq!(grown.fc2.weight.dims(), [16, n + 1]);
+        let after = tensor_values(grown.forward(x));
+        for (r, row) in after.chunks(n + 1).enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                let want = if j < n { before[r * n + j] } else { 0.0 };
+                assert!((v - want).abs() < 1e-5, "row {r} output {j}: {v} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn holdout_keeps_every_sequence_of_an_object_together() {
+        let dirs: Vec<PathBuf> = (0..6)
+            .flat_map(|o| (0..3).map(move |s| PathBuf::from(format!("d/obj{o}_s{s}"))))
+            .collect();
+        let held = holdout_mask(&dirs, 3);
+        for chunk in held.chunks(3) {
+            assert!(chunk.iter().all(|h| *h == chunk[0]));
+        }
+        // Objects 0 and 3 of 6 (sorted) are held out.
+        assert_eq!(held.iter().filter(|h| **h).count(), 6);
+        assert!(held[0] && held[9] && !held[3]);
+    }
+}
