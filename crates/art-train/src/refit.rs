@@ -8,7 +8,7 @@
 //! the run had to stop. The transformer's articulation tokens carry more
 //! than the head has learnt to read. Here the whole network is frozen, every
 //! training sample goes through it once, and its articulation tokens are
-//! cached (≈ 0.1 s a sample on the 2 cores); the two-layer head is then
+//! cached (≈ 0.06 s a sample on two threads); the two-layer head is then
 //! trained on the cache for many epochs (≈ 0.2 s an epoch), starting from
 //! its jointly trained weights, with the articulation losses of Sec. 3.4.
 //! The planes and the field decoder are untouched, but a part's field lives
@@ -240,10 +240,48 @@ fn fingerprint(weights: &Path, dirs: &[PathBuf], cfg: &RefitConfig) -> Result<St
     Ok(format!("{h:016x}"))
 }
 
+/// One sample's cached rows.
+struct SampleTokens {
+    tokens: Vec<f32>,
+    targets: Targets,
+    /// All-slot tokens of the non-base slots and their existence targets.
+    existence: Option<(Vec<f32>, Vec<f32>)>,
+}
+
+/// Sample `i`'s articulation tokens (and, for every `existence_every`-th
+/// sample, its all-slot tokens).
+fn sample_tokens(
+    frozen: &ArtModel,
+    dir: &Path,
+    i: usize,
+    cfg: &RefitConfig,
+) -> Result<SampleTokens, TrainError> {
+    let mcfg = &frozen.config;
+    let dim = mcfg.dim;
+    let s = load_inputs(dir, mcfg)?;
+    let tokens = tensor_values(frozen.articulation_tokens(&s.views, s.parts)?);
+    let existence =
+        if cfg.existence_every > 0 && i.is_multiple_of(cfg.existence_every) && s.parts < mcfg.slots
+        {
+            let all = tensor_values(frozen.articulation_tokens(&s.views, mcfg.slots)?);
+            let target = (1..mcfg.slots).map(|k| if k < s.parts { 1.0 } else { 0.0 }).collect();
+            Some((all[dim..].to_vec(), target))
+        } else {
+            None
+        };
+    Ok(SampleTokens { tokens, targets: s.targets, existence })
+}
+
 /// Runs the frozen network over every sample and keeps its articulation
-/// tokens (and, for every `existence_every`-th sample, the all-slot tokens).
+/// tokens, on up to two threads (the flex backend runs these small matrices
+/// on one core): this thread takes the first half of the samples with
+/// `frozen`, a second one the rest with its own copy from `model_path`. The
+/// rows are merged in sample order, so the cache does not depend on the
+/// thread count.
 fn extract_tokens(
     frozen: &ArtModel,
+    model_path: &Path,
+    device: &Device,
     dirs: &[PathBuf],
     held: &[bool],
     cfg: &RefitConfig,
@@ -251,26 +289,51 @@ fn extract_tokens(
     progress: &mut dyn FnMut(&RefitProgress),
 ) -> Result<TokenCache, TrainError> {
     let clock = std::time::Instant::now();
-    let mcfg = &frozen.config;
-    let dim = mcfg.dim;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(2);
+    let split = if threads > 1 { dirs.len().div_ceil(2) } else { dirs.len() };
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let count = || done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+    let samples: Vec<SampleTokens> = std::thread::scope(|scope| {
+        let second = (split < dirs.len()).then(|| {
+            let count = &count;
+            scope.spawn(move || -> Result<Vec<SampleTokens>, TrainError> {
+                let model = art_model::checkpoint::load(model_path, None, device)?;
+                (split..dirs.len())
+                    .map(|i| {
+                        let t = sample_tokens(&model, &dirs[i], i, cfg);
+                        count();
+                        t
+                    })
+                    .collect()
+            })
+        });
+        let mut first = Vec::with_capacity(dirs.len());
+        for (i, dir) in dirs.iter().enumerate().take(split) {
+            first.push(sample_tokens(frozen, dir, i, cfg)?);
+            progress(&RefitProgress::Extract { done: count(), total: dirs.len() });
+        }
+        if let Some(h) = second {
+            let rest = h
+                .join()
+                .map_err(|_| TrainError::Invalid("refit: the token thread panicked".into()))??;
+            first.extend(rest);
+        }
+        progress(&RefitProgress::Extract { done: dirs.len(), total: dirs.len() });
+        Ok::<_, TrainError>(first)
+    })?;
+    let dim = frozen.config.dim;
     let (mut train, mut holdout) =
         (Rows { dim, ..Rows::default() }, Rows { dim, ..Rows::default() });
     let (mut train_e, mut holdout_e) =
         (ExistenceRows { dim, ..Default::default() }, ExistenceRows { dim, ..Default::default() });
-    for (i, dir) in dirs.iter().enumerate() {
-        let s = load_inputs(dir, mcfg)?;
-        let tokens = tensor_values(frozen.articulation_tokens(&s.views, s.parts)?);
+    for (s, &h) in samples.iter().zip(held) {
         let (rows, erows) =
-            if held[i] { (&mut holdout, &mut holdout_e) } else { (&mut train, &mut train_e) };
-        rows.push(&tokens, &s.targets);
-        if cfg.existence_every > 0 && i % cfg.existence_every == 0 && s.parts < mcfg.slots {
-            let all = tensor_values(frozen.articulation_tokens(&s.views, mcfg.slots)?);
-            for k in 1..mcfg.slots {
-                erows.tokens.extend_from_slice(&all[k * dim..(k + 1) * dim]);
-                erows.target.push(if k < s.parts { 1.0 } else { 0.0 });
-            }
+            if h { (&mut holdout, &mut holdout_e) } else { (&mut train, &mut train_e) };
+        rows.push(&s.tokens, &s.targets);
+        if let Some((tokens, target)) = &s.existence {
+            erows.tokens.extend_from_slice(tokens);
+            erows.target.extend_from_slice(target);
         }
-        progress(&RefitProgress::Extract { done: i + 1, total: dirs.len() });
     }
     Ok(TokenCache {
         fingerprint,
@@ -401,7 +464,16 @@ pub fn refit_articulation_head(
     let tokens = match cached {
         Some(c) => c,
         None => {
-            let c = extract_tokens(&frozen, &dirs, &held, cfg, fingerprint, progress)?;
+            let c = extract_tokens(
+                &frozen,
+                &model_path,
+                device,
+                &dirs,
+                &held,
+                cfg,
+                fingerprint,
+                progress,
+            )?;
             if let Some(f) = tokens_file {
                 let text = serde_json::to_string(&c).map_err(|e| io_err(f, e))?;
                 art_core::atomic::write_file(f, text.as_bytes())?;
