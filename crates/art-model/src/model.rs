@@ -19,6 +19,13 @@ use burn::tensor::{Device, Tensor};
 pub struct ModelOutput {
     /// Hexa-planes `[P, 6, C, R, R]`, order `[xy+, xy−, yz+, yz−, xz+, xz−]`.
     pub planes: Tensor<5>,
+    pub articulation: Articulation,
+}
+
+/// The articulation outputs of `P` parts (the articulation head after its
+/// remaps).
+#[derive(Debug, Clone)]
+pub struct Articulation {
     /// Box centres `[P, 3]`, in `[-r, r]`.
     pub center: Tensor<2>,
     /// Box sizes `[P, 3]`, in `[0, 2r]`.
@@ -37,6 +44,23 @@ pub struct ModelOutput {
     /// Normalised upper joint limits `[P, 1]` in `(0, 1)`, where the config
     /// has `limit_output` (beyond the paper).
     pub limit: Option<Tensor<2>>,
+}
+
+impl Articulation {
+    /// The first `p` parts' rows.
+    pub fn first(&self, p: usize) -> Articulation {
+        let keep = |t: &Tensor<2>| t.clone().narrow(0, 0, p);
+        Articulation {
+            center: keep(&self.center),
+            size: keep(&self.size),
+            motion_logits: keep(&self.motion_logits),
+            axis: keep(&self.axis),
+            pivot: keep(&self.pivot),
+            dynamics: keep(&self.dynamics),
+            existence: self.existence.clone().narrow(0, 0, p),
+            limit: self.limit.as_ref().map(keep),
+        }
+    }
 }
 
 /// ART.
@@ -198,47 +222,8 @@ impl ArtModel {
         let plane_tokens = x.clone().narrow(1, 0, t - 1);
         let art_tokens = x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]);
         let planes = self.plane_head.forward(plane_tokens, cfg);
-        let a = self.decode_articulation(art_tokens);
-        Ok(ModelOutput {
-            planes,
-            center: a.center,
-            size: a.size,
-            motion_logits: a.motion_logits,
-            axis: a.axis,
-            pivot: a.pivot,
-            dynamics: a.dynamics,
-            existence: a.existence,
-            limit: a.limit,
-        })
-    }
-}
-
-/// The articulation outputs of `P` parts: [`ModelOutput`] without the planes.
-#[derive(Debug, Clone)]
-pub struct Articulation {
-    pub center: Tensor<2>,
-    pub size: Tensor<2>,
-    pub motion_logits: Tensor<2>,
-    pub axis: Tensor<2>,
-    pub pivot: Tensor<2>,
-    pub dynamics: Tensor<2>,
-    pub existence: Tensor<1>,
-    pub limit: Option<Tensor<2>>,
-}
-
-impl ModelOutput {
-    /// The articulation outputs (tensor handles, no copy of the data).
-    pub fn articulation(&self) -> Articulation {
-        Articulation {
-            center: self.center.clone(),
-            size: self.size.clone(),
-            motion_logits: self.motion_logits.clone(),
-            axis: self.axis.clone(),
-            pivot: self.pivot.clone(),
-            dynamics: self.dynamics.clone(),
-            existence: self.existence.clone(),
-            limit: self.limit.clone(),
-        }
+        let articulation = self.decode_articulation(art_tokens);
+        Ok(ModelOutput { planes, articulation })
     }
 }
 

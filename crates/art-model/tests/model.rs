@@ -54,13 +54,13 @@ fn output_shapes_of_tiny_and_small() {
         let out = model.forward(&views(&cfg, 2), 3).expect("forward");
         let r = cfg.plane_resolution();
         assert_eq!(out.planes.dims(), [3, 6, cfg.plane_channels, r, r], "{}", cfg.preset);
-        assert_eq!(out.center.dims(), [3, 3]);
-        assert_eq!(out.size.dims(), [3, 3]);
-        assert_eq!(out.motion_logits.dims(), [3, 2]);
-        assert_eq!(out.axis.dims(), [3, 3]);
-        assert_eq!(out.pivot.dims(), [3, 3]);
-        assert_eq!(out.dynamics.dims(), [3, cfg.states]);
-        assert_eq!(out.existence.dims(), [3]);
+        assert_eq!(out.articulation.center.dims(), [3, 3]);
+        assert_eq!(out.articulation.size.dims(), [3, 3]);
+        assert_eq!(out.articulation.motion_logits.dims(), [3, 2]);
+        assert_eq!(out.articulation.axis.dims(), [3, 3]);
+        assert_eq!(out.articulation.pivot.dims(), [3, 3]);
+        assert_eq!(out.articulation.dynamics.dims(), [3, cfg.states]);
+        assert_eq!(out.articulation.existence.dims(), [3]);
     }
 }
 
@@ -178,7 +178,7 @@ fn save_load_gives_identical_outputs_and_bad_files_fail() {
     let vs = views(&cfg, 1);
     let (a, b) = (model.forward(&vs, 2).expect("f"), back.forward(&vs, 2).expect("f"));
     assert_eq!(max_abs_diff(a.planes, b.planes), 0.0);
-    assert_eq!(max_abs_diff(a.dynamics, b.dynamics), 0.0);
+    assert_eq!(max_abs_diff(a.articulation.dynamics, b.articulation.dynamics), 0.0);
     // Another preset expected: a clear error.
     let e = checkpoint::load(&path, Some(&ModelConfig::tiny()), &dev).expect_err("other preset");
     assert!(e.to_string().contains("preset"), "{e}");

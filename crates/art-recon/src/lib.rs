@@ -22,7 +22,7 @@ use art_mesh::{
     bake_texture, box_mesh, colorize, edge_report, extract_mesh, is_degenerate, CleanOptions,
     MarchingCubesOptions,
 };
-use art_model::{ArtModel, ModelConfig, ModelOutput, View};
+use art_model::{ArtModel, Articulation, ModelConfig, View};
 use art_render::{FieldConfig, FieldDecoder};
 use burn::module::{Module, Param};
 use burn::store::{ModuleSnapshot, SafetensorsStore};
@@ -199,7 +199,7 @@ fn rows(t: &Tensor<2>) -> Vec<Vec<f64>> {
 /// max(values ∪ {U_phys})]` with `U_phys = 2π·U` / `2r·U`, so the range
 /// always covers the observed states.
 pub fn object_from_output(
-    out: &ModelOutput,
+    out: &Articulation,
     cfg: &ModelConfig,
     states: usize,
 ) -> ArticulatedObject {
@@ -319,7 +319,7 @@ pub fn reconstruct(
         PartCount::FromCapture if cap.part_count.is_some() => cap.part_count.unwrap_or(1),
         _ => {
             let all = weights.model.forward(&views, cfg.slots)?;
-            let e: Vec<f32> = all.existence.into_data().iter::<f32>().collect();
+            let e: Vec<f32> = all.articulation.existence.into_data().iter::<f32>().collect();
             1 + e.iter().skip(1).filter(|&&z| z > 0.0).count()
         }
     };
@@ -332,14 +332,20 @@ pub fn reconstruct(
     let out = weights.model.forward(&views, parts)?;
     let t_fwd = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let mut object = object_from_output(&out, cfg, cap.state_count);
+    let mut object = object_from_output(&out.articulation, cfg, cap.state_count);
     let mut textured = Vec::with_capacity(parts);
     let mut mesh_profile = Vec::with_capacity(parts);
     for k in 0..parts {
         let mut prof = PartMeshProfile::default();
         // the part's field on the host: the same values as
         // `weights.decoder.query`, several times cheaper per point
-        let field = HostField::new(&weights.decoder, &out.planes, &out.center, &out.size, k);
+        let field = HostField::new(
+            &weights.decoder,
+            &out.planes,
+            &out.articulation.center,
+            &out.articulation.size,
+            k,
+        );
         let bbox = object.parts[k].bbox;
         let (mut sdf_s, mut sdf_queries) = (0.0, 0usize);
         let mut sdf = |pts: &[[f32; 3]]| -> Vec<f32> {
@@ -384,8 +390,8 @@ pub fn reconstruct(
         object,
         textured,
         planes: out.planes,
-        center: out.center,
-        size: out.size,
+        center: out.articulation.center,
+        size: out.articulation.size,
         timings: Timings {
             read: t_read,
             preprocess: t_pre,
@@ -831,15 +837,14 @@ mod tests {
     /// The volume render poses each part where `art_core`'s forward
     /// kinematics (the mesh path's) puts it, seen through the camera as
     /// `Camera::project` sees it.
-    /// A model output of two parts (base, one revolute part) with the
+    /// The articulation outputs of two parts (base, one revolute part) with the
     /// given dynamics and, optionally, the upper-limit output.
-    fn output(dynamics: [f32; 2], limit: Option<f32>, device: &Device) -> ModelOutput {
+    fn output(dynamics: [f32; 2], limit: Option<f32>, device: &Device) -> Articulation {
         let t2 = |v: Vec<f32>, cols: usize| {
             let n = v.len() / cols;
             Tensor::<2>::from_data(TensorData::new(v, [n, cols]), device)
         };
-        ModelOutput {
-            planes: Tensor::zeros([2, 6, 1, 1, 1], device),
+        Articulation {
             center: t2(vec![0.0; 6], 3),
             size: t2(vec![0.5; 6], 3),
             motion_logits: t2(vec![0.0, 0.0, 0.0, 1.0], 2),

@@ -84,7 +84,7 @@ impl Parts {
         state: usize,
         kinds: Vec<Option<JointKind>>,
     ) -> Result<Self, RenderError> {
-        let [p, states] = out.dynamics.dims();
+        let [p, states] = out.articulation.dynamics.dims();
         if state >= states {
             return Err(RenderError::Input(format!(
                 "state {state} is outside the model's {states} states"
@@ -95,11 +95,11 @@ impl Parts {
         }
         Ok(Parts {
             planes: out.planes.clone(),
-            center: out.center.clone(),
-            size: out.size.clone(),
-            axis: out.axis.clone(),
-            pivot: out.pivot.clone(),
-            dynamics: out.dynamics.clone().narrow(1, state, 1).reshape([p]),
+            center: out.articulation.center.clone(),
+            size: out.articulation.size.clone(),
+            axis: out.articulation.axis.clone(),
+            pivot: out.articulation.pivot.clone(),
+            dynamics: out.articulation.dynamics.clone().narrow(1, state, 1).reshape([p]),
             kinds,
         })
     }

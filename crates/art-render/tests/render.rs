@@ -344,7 +344,7 @@ fn model_output_renders_and_backpropagates_into_the_model() {
         })
         .collect();
     let out = model.forward(&views, 3).expect("forward");
-    let mut kinds = art_render::kinds_from_logits(out.motion_logits.clone());
+    let mut kinds = art_render::kinds_from_logits(out.articulation.motion_logits.clone());
     assert_eq!(kinds[0], None);
     kinds[1] = Some(JointKind::Prismatic);
     kinds[2] = Some(JointKind::Revolute);

@@ -171,10 +171,7 @@ impl Rows {
 
     /// Rows `idx` as a token tensor and their targets.
     fn select(&self, idx: &[usize], device: &Device) -> (Tensor<2>, Targets) {
-        let d = self.dim;
-        let flat: Vec<f32> =
-            idx.iter().flat_map(|&i| self.tokens[i * d..(i + 1) * d].iter().copied()).collect();
-        let x = Tensor::<2>::from_data(TensorData::new(flat, [idx.len(), d]), device);
+        let x = gather_rows(&self.tokens, self.dim, idx, device);
         let t = &self.targets;
         let pick = |v: &[[f32; 3]]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
         let targets = Targets {
@@ -200,12 +197,18 @@ struct ExistenceRows {
 
 impl ExistenceRows {
     fn select(&self, idx: &[usize], device: &Device) -> (Tensor<2>, Vec<f32>) {
-        let d = self.dim;
-        let flat: Vec<f32> =
-            idx.iter().flat_map(|&i| self.tokens[i * d..(i + 1) * d].iter().copied()).collect();
-        let x = Tensor::<2>::from_data(TensorData::new(flat, [idx.len(), d]), device);
-        (x, idx.iter().map(|&i| self.target[i]).collect())
+        (
+            gather_rows(&self.tokens, self.dim, idx, device),
+            idx.iter().map(|&i| self.target[i]).collect(),
+        )
     }
+}
+
+/// Rows `idx` of a row-major `[n, dim]` token buffer as a `[idx.len(), dim]` tensor.
+fn gather_rows(tokens: &[f32], dim: usize, idx: &[usize], device: &Device) -> Tensor<2> {
+    let flat: Vec<f32> =
+        idx.iter().flat_map(|&i| tokens[i * dim..(i + 1) * dim].iter().copied()).collect();
+    Tensor::<2>::from_data(TensorData::new(flat, [idx.len(), dim]), device)
 }
 
 /// Every cached row of a refit, and what they were computed from.
@@ -272,14 +275,12 @@ fn sample_tokens(
     Ok(SampleTokens { tokens, targets: s.targets, existence })
 }
 
-/// Runs the frozen network over every sample and keeps its articulation
-/// tokens, on up to two threads (the flex backend runs these small matrices
-/// on one core): this thread takes the first half of the samples with
-/// `frozen`, a second one the rest with its own copy from `model_path`. The
-/// rows are merged in sample order, so the cache does not depend on the
-/// thread count.
+/// Runs the frozen network of `model_path` over every sample and keeps its
+/// articulation tokens, on up to two threads (the flex backend runs these
+/// small matrices on one core), each with its own copy of the network and
+/// a contiguous half of the samples. The rows are merged in sample order,
+/// so the cache does not depend on the thread count.
 fn extract_tokens(
-    frozen: &ArtModel,
     model_path: &Path,
     device: &Device,
     dirs: &[PathBuf],
@@ -289,6 +290,7 @@ fn extract_tokens(
     progress: &mut dyn FnMut(&RefitProgress),
 ) -> Result<TokenCache, TrainError> {
     let clock = std::time::Instant::now();
+    let frozen = art_model::checkpoint::load(model_path, None, device)?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(2);
     let split = if threads > 1 { dirs.len().div_ceil(2) } else { dirs.len() };
     let done = std::sync::atomic::AtomicUsize::new(0);
@@ -309,7 +311,7 @@ fn extract_tokens(
         });
         let mut first = Vec::with_capacity(dirs.len());
         for (i, dir) in dirs.iter().enumerate().take(split) {
-            first.push(sample_tokens(frozen, dir, i, cfg)?);
+            first.push(sample_tokens(&frozen, dir, i, cfg)?);
             progress(&RefitProgress::Extract { done: count(), total: dirs.len() });
         }
         if let Some(h) = second {
@@ -432,8 +434,7 @@ pub fn refit_articulation_head(
         return Err(TrainError::Invalid("refit: epochs and batch must be at least 1".into()));
     }
     let model_path = weights.join("model.safetensors");
-    let frozen = art_model::checkpoint::load(&model_path, None, device)?;
-    let mcfg = frozen.config.clone();
+    let mcfg = art_model::checkpoint::load_config(&model_path)?;
     let dirs = sample_dirs(data)?;
     if dirs.is_empty() {
         return Err(TrainError::Invalid(format!(
@@ -464,16 +465,7 @@ pub fn refit_articulation_head(
     let tokens = match cached {
         Some(c) => c,
         None => {
-            let c = extract_tokens(
-                &frozen,
-                &model_path,
-                device,
-                &dirs,
-                &held,
-                cfg,
-                fingerprint,
-                progress,
-            )?;
+            let c = extract_tokens(&model_path, device, &dirs, &held, cfg, fingerprint, progress)?;
             if let Some(f) = tokens_file {
                 let text = serde_json::to_string(&c).map_err(|e| io_err(f, e))?;
                 art_core::atomic::write_file(f, text.as_bytes())?;
@@ -481,7 +473,6 @@ pub fn refit_articulation_head(
             c
         }
     };
-    drop(frozen);
     let TokenCache { train, holdout, train_e, holdout_e, extract_seconds, .. } = tokens;
 
     // 2. Train the head on the cache, from its jointly trained weights.
@@ -581,40 +572,21 @@ pub fn refit_articulation_head(
     Ok(report)
 }
 
-/// `lin` grown to `[inputs, outputs]` (each at least its current size):
-/// the current weights in the top-left block, `fill(i, j)` for the new
-/// weights, zero for the new biases. Rebuilt from values, so the parameters
-/// are leaves of their own.
-fn grow_linear(
-    lin: Linear,
-    inputs: usize,
-    outputs: usize,
-    mut fill: impl FnMut(usize, usize) -> f32,
-    device: &Device,
-) -> Linear {
-    let [d, n] = lin.weight.dims();
-    let w: Vec<f32> = lin.weight.val().into_data().iter::<f32>().collect();
-    let mut grown = Vec::with_capacity(inputs * outputs);
-    for i in 0..inputs {
-        for j in 0..outputs {
-            grown.push(if i < d && j < n { w[i * n + j] } else { fill(i, j) });
-        }
-    }
-    let weight = Tensor::<2>::from_data(TensorData::new(grown, [inputs, outputs]), device);
-    let bias = lin.bias.map(|b| {
-        let mut v: Vec<f32> = b.val().into_data().iter::<f32>().collect();
-        v.resize(outputs, 0.0);
-        Param::from_tensor(Tensor::<1>::from_data(TensorData::new(v, [outputs]), device))
-    });
-    Linear { weight: Param::from_tensor(weight), bias }
-}
-
 /// `head` with one more output, the upper limit (`ModelConfig::limit_output`),
 /// appended after the existing ones: a zero column and bias, so every other
-/// output is unchanged and the limit starts at `ψ(0) = ½`.
+/// output is unchanged and the limit starts at `ψ(0) = ½`. The new
+/// parameters are rebuilt from values, so they are leaves of their own.
 fn with_limit_output(head: ArticulationHead, device: &Device) -> ArticulationHead {
     let [h, n] = head.fc2.weight.dims();
-    ArticulationHead { fc1: head.fc1, fc2: grow_linear(head.fc2, h, n + 1, |_, _| 0.0, device) }
+    let w: Vec<f32> = head.fc2.weight.val().into_data().iter::<f32>().collect();
+    let wide: Vec<f32> = w.chunks(n).flat_map(|row| row.iter().copied().chain([0.0])).collect();
+    let weight = Tensor::<2>::from_data(TensorData::new(wide, [h, n + 1]), device);
+    let bias = head.fc2.bias.map(|b| {
+        let mut v: Vec<f32> = b.val().into_data().iter::<f32>().collect();
+        v.push(0.0);
+        Param::from_tensor(Tensor::<1>::from_data(TensorData::new(v, [n + 1]), device))
+    });
+    ArticulationHead { fc1: head.fc1, fc2: Linear { weight: Param::from_tensor(weight), bias } }
 }
 
 fn write_refit(

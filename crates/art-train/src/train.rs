@@ -397,17 +397,9 @@ fn object_losses(
     split.transformer = clock.elapsed().as_secs_f64();
     let clock = std::time::Instant::now();
     let out = if all_slots {
-        let keep = |t: Tensor<2>| t.narrow(0, 0, p);
         art_model::ModelOutput {
             planes: full.planes.clone().narrow(0, 0, p),
-            center: keep(full.center.clone()),
-            size: keep(full.size.clone()),
-            motion_logits: keep(full.motion_logits.clone()),
-            axis: keep(full.axis.clone()),
-            pivot: keep(full.pivot.clone()),
-            dynamics: keep(full.dynamics.clone()),
-            existence: full.existence.clone().narrow(0, 0, p),
-            limit: full.limit.clone().map(keep),
+            articulation: full.articulation.first(p),
         }
     } else {
         full.clone()
@@ -457,9 +449,12 @@ fn object_losses(
     sync(device)?;
     split.render = clock.elapsed().as_secs_f64();
     let clock = std::time::Instant::now();
-    let a = articulation_losses(&out.articulation(), &sample.targets, articulated, device);
-    let existence =
-        if all_slots { existence_loss(full.existence.clone(), p, device) } else { zero() };
+    let a = articulation_losses(&out.articulation, &sample.targets, articulated, device);
+    let existence = if all_slots {
+        existence_loss(full.articulation.existence.clone(), p, device)
+    } else {
+        zero()
+    };
     let total = rgb_loss.clone() * w.rgb
         + mask_loss.clone() * w.mask
         + lpips_loss.clone() * w.lpips
@@ -494,14 +489,14 @@ fn object_losses(
 pub fn articulation_error(out: &art_model::ModelOutput, sample: &TrainSample) -> f32 {
     let rows = |t: &Tensor<2>| -> Vec<f32> { t.clone().into_data().iter::<f32>().collect() };
     let (c, s, ax, pv, dy) = (
-        rows(&out.center),
-        rows(&out.size),
-        rows(&out.axis),
-        rows(&out.pivot),
-        rows(&out.dynamics),
+        rows(&out.articulation.center),
+        rows(&out.articulation.size),
+        rows(&out.articulation.axis),
+        rows(&out.articulation.pivot),
+        rows(&out.articulation.dynamics),
     );
     let tg = &sample.targets;
-    let t_states = out.dynamics.dims()[1];
+    let t_states = out.articulation.dynamics.dims()[1];
     let (mut sum, mut n) = (0.0f32, 0usize);
     for k in 0..sample.parts {
         for i in 0..3 {

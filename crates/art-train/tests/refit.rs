@@ -87,9 +87,12 @@ fn the_refit_learns_the_head_only_and_is_deterministic() {
     let b = after.forward(&s.views, s.parts).expect("forward");
     assert_eq!(values(a.planes), values(b.planes));
     if report.best_epoch > 0 {
-        assert_ne!(values(a.center), values(b.center.clone()));
+        assert_ne!(values(a.articulation.center), values(b.articulation.center.clone()));
     }
-    assert!(a.limit.is_none() && b.limit.is_some(), "the refit adds the limit output");
+    assert!(
+        a.articulation.limit.is_none() && b.articulation.limit.is_some(),
+        "the refit adds the limit output"
+    );
     for name in ["decoder.safetensors", "decoder.json", "refit.json", "refit.png"] {
         assert!(out.join(name).is_file(), "{name}");
     }
@@ -102,9 +105,12 @@ fn the_refit_learns_the_head_only_and_is_deterministic() {
     let twin = art_model::checkpoint::load(&again.join("model.safetensors"), None, &device)
         .expect("again");
     let c = twin.forward(&s.views, s.parts).expect("forward");
-    let (x, y) = (values(b.center.clone()), values(c.center));
+    let (x, y) = (values(b.articulation.center.clone()), values(c.articulation.center));
     assert!(x == y, "refits with one seed differ: {x:?} vs {y:?}");
-    let (x, y) = (values(b.limit.expect("limit output")), values(c.limit.expect("limit output")));
+    let (x, y) = (
+        values(b.articulation.limit.expect("limit output")),
+        values(c.articulation.limit.expect("limit output")),
+    );
     assert!(x == y, "refits with one seed differ: {x:?} vs {y:?}");
 }
 
