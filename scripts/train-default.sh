@@ -52,8 +52,10 @@ articulated() {
 articulated --steps 20000 --stop-at 3400 --loss-weights bbox=2,motion=0.5,lpips=0
 articulated --steps 8600 --loss-weights bbox=4,motion=1,lpips=0
 articulated --steps 12000 --stop-at "${ART_STOP:-12000}" --loss-weights bbox=8,motion=1,lpips=0
-# The head refit: the network frozen, its articulation tokens of every
-# training sample cached, the articulation head (with the upper-limit output
-# added) trained on them; every 10th training object held out picks the epoch.
+# The head refit: the network frozen, its articulation tokens and final
+# image tokens of every training sample cached, the articulation head (with
+# the upper-limit output added) and a readout block (articulation tokens
+# querying the image tokens) trained on them; every 10th training object
+# held out picks the epoch.
 "$art" refit --weights "$work/articulated/checkpoint" --data "$work/data-train" \
-  --epochs 150 -o "$work/refit"
+  --readout --epochs 60 -o "$work/refit"

@@ -233,6 +233,12 @@ struct RefitArgs {
     loss_weights: Vec<String>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Also train a readout block (beyond the paper): the articulation
+    /// tokens query the final image tokens once more before the head
+    /// (`articulation_readout` in model.json). Its image tokens take
+    /// ≈ 0.3 MB a sample in memory (and in `--tokens FILE.images`).
+    #[arg(long)]
+    readout: bool,
     /// Keep the cached tokens in this file (JSON), to refit the same weights
     /// on the same data again without running the network (recomputed when
     /// the file is of other weights or data).
@@ -479,6 +485,7 @@ fn refit(a: RefitArgs) -> Result<()> {
         batch: a.batch,
         lr: a.lr,
         seed: a.seed,
+        readout: a.readout,
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;

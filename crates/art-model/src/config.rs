@@ -76,6 +76,17 @@ pub struct ModelConfig {
     /// the presets; `art refit` adds it (the bundled weights learn it there).
     #[serde(default)]
     pub limit_output: bool,
+    /// Beyond the paper: one more cross-attention block after the final
+    /// norm, in which each part's articulation token alone queries the final
+    /// image tokens before the articulation head reads it
+    /// ([`crate::ArtModel::read_out`]): a way back to the images for the
+    /// articulation, which the tokens of a small model trained briefly carry
+    /// too little of (on the bundled run it sharpened the boxes, not the
+    /// motion types); the planes do not pass through it. Off in the presets;
+    /// `art refit --readout` adds it as a copy of the last block with its
+    /// residual outputs zeroed (an identity) and trains it with the head.
+    #[serde(default)]
+    pub articulation_readout: bool,
 }
 
 impl Default for ModelConfig {
@@ -113,6 +124,7 @@ impl ModelConfig {
             radius: 1.0,
             dino_features: 0,
             limit_output: false,
+            articulation_readout: false,
         }
     }
 

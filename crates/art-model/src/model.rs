@@ -74,6 +74,9 @@ pub struct ArtModel {
     pub norm: LayerNorm,
     pub plane_head: PlaneHead,
     pub articulation_head: ArticulationHead,
+    /// With `ModelConfig::articulation_readout`: the articulation tokens'
+    /// own cross-attention block on the final image tokens (beyond the paper).
+    pub readout: Option<Block>,
     #[module(skip)]
     pub config: ModelConfig,
     /// The frozen DINOv2 encoder, when the config uses its features (not
@@ -97,6 +100,9 @@ impl ArtModel {
             norm: LayerNormConfig::new(config.dim).init(device),
             plane_head: PlaneHead::new(config, device),
             articulation_head: ArticulationHead::new(config, device),
+            readout: config.articulation_readout.then(|| {
+                Block::new(config, crate::BlockKind::Cross, device).zero_residual()
+            }),
             config: config.clone(),
             dino: None,
         })
@@ -129,6 +135,7 @@ impl ArtModel {
             ("final norm", self.norm.num_params()),
             ("plane head", self.plane_head.num_params()),
             ("articulation head", self.articulation_head.num_params()),
+            ("articulation readout", self.readout.as_ref().map_or(0, |b| b.num_params())),
         ]
     }
 
@@ -192,23 +199,50 @@ impl ArtModel {
         Ok((image, part_tokens))
     }
 
-    /// The articulation tokens `[parts, dim]` after the final norm: what
-    /// the articulation head reads (exposed so the head can be refitted on
-    /// cached tokens, see `art_train::refit`).
+    /// The articulation tokens `[parts, dim]` after the final norm, and the
+    /// final image tokens `[N, dim]`: what [`ArtModel::read_out`] turns into
+    /// the articulation head's input (exposed so the head can be refitted
+    /// on cached tokens, see `art_train::refit`).
     pub fn articulation_tokens(
         &self,
         views: &[View],
         parts: usize,
-    ) -> Result<Tensor<2>, ModelError> {
-        let cfg = &self.config;
-        let (_, part_tokens) = self.tokens(views, parts)?;
-        let t = cfg.tokens_per_slot();
-        let x = self.norm.forward(part_tokens).reshape([parts, t, cfg.dim]);
-        Ok(x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]))
+    ) -> Result<(Tensor<2>, Tensor<2>), ModelError> {
+        let (image, planes_and_art) = self.normed_tokens(views, parts)?;
+        let t = self.config.tokens_per_slot();
+        let art = planes_and_art.narrow(1, t - 1, 1).reshape([parts, self.config.dim]);
+        let [_, n, d] = image.dims();
+        Ok((art, image.reshape([n, d])))
     }
 
-    /// The articulation head and its remaps on articulation tokens
-    /// `[P, dim]` (paper Sec. 3.2, "Decoding part properties").
+    /// The image tokens `[1, N, dim]` and the part tokens after the final
+    /// norm `[P, 3g²+1, dim]`.
+    fn normed_tokens(
+        &self,
+        views: &[View],
+        parts: usize,
+    ) -> Result<(Tensor<3>, Tensor<3>), ModelError> {
+        let cfg = &self.config;
+        let (image, part_tokens) = self.tokens(views, parts)?;
+        let t = cfg.tokens_per_slot();
+        Ok((image, self.norm.forward(part_tokens).reshape([parts, t, cfg.dim])))
+    }
+
+    /// The articulation head's input: the articulation tokens `[P, dim]` as
+    /// they are, or with `articulation_readout` updated by the readout block
+    /// from the image tokens `[1, N, dim]` of the same object.
+    pub fn read_out(&self, art_tokens: Tensor<2>, image: Tensor<3>) -> Tensor<2> {
+        match &self.readout {
+            None => art_tokens,
+            Some(block) => {
+                let [p, d] = art_tokens.dims();
+                block.attend(art_tokens.reshape([1, p, d]), image).reshape([p, d])
+            }
+        }
+    }
+
+    /// The articulation head and its remaps on its input `[P, dim]` (paper
+    /// Sec. 3.2, "Decoding part properties").
     pub fn decode_articulation(&self, art_tokens: Tensor<2>) -> Articulation {
         decode_articulation(&self.articulation_head, art_tokens, &self.config)
     }
@@ -216,13 +250,12 @@ impl ArtModel {
     /// One forward pass for an object with `parts` parts (the base included).
     pub fn forward(&self, views: &[View], parts: usize) -> Result<ModelOutput, ModelError> {
         let cfg = &self.config;
-        let (_, part_tokens) = self.tokens(views, parts)?;
+        let (image, x) = self.normed_tokens(views, parts)?;
         let t = cfg.tokens_per_slot();
-        let x = self.norm.forward(part_tokens).reshape([parts, t, cfg.dim]);
         let plane_tokens = x.clone().narrow(1, 0, t - 1);
         let art_tokens = x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]);
         let planes = self.plane_head.forward(plane_tokens, cfg);
-        let articulation = self.decode_articulation(art_tokens);
+        let articulation = self.decode_articulation(self.read_out(art_tokens, image));
         Ok(ModelOutput { planes, articulation })
     }
 }

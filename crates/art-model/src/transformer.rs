@@ -10,7 +10,7 @@
 //!   image tokens from the part tokens.
 
 use crate::config::{BlockKind, CrossDirection, ModelConfig};
-use burn::module::Module;
+use burn::module::{Module, ModuleMapper, Param};
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::{gelu, softmax};
 use burn::tensor::{Device, Tensor};
@@ -45,14 +45,31 @@ impl Attention {
     /// from `context` (both `[1, n, dim]`). Written as matmul–softmax–matmul:
     /// under autodiff that was faster here than burn's fused attention.
     pub fn forward(&self, queries: Tensor<3>, context: Tensor<3>) -> Tensor<3> {
+        let (keys, values) = self.project_context(context);
+        self.forward_projected(queries, keys, values)
+    }
+
+    /// The keys and values of `context` (`[b, n, dim]` each).
+    pub fn project_context(&self, context: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
+        (self.k.forward(context.clone()), self.v.forward(context))
+    }
+
+    /// [`Attention::forward`] on keys and values already projected
+    /// ([`Attention::project_context`]).
+    pub fn forward_projected(
+        &self,
+        queries: Tensor<3>,
+        keys: Tensor<3>,
+        values: Tensor<3>,
+    ) -> Tensor<3> {
         let [b, nq, d] = queries.dims();
-        let nk = context.dims()[1];
+        let nk = keys.dims()[1];
         let h = self.heads;
         let dh = d / h;
         let split = |x: Tensor<3>, n: usize| x.reshape([b, n, h, dh]).swap_dims(1, 2);
         let q = split(self.q.forward(queries), nq) * (1.0 / (dh as f64).sqrt());
-        let k = split(self.k.forward(context.clone()), nk).swap_dims(2, 3);
-        let v = split(self.v.forward(context), nk);
+        let k = split(keys, nk).swap_dims(2, 3);
+        let v = split(values, nk);
         let chunk = (MAX_SCORE_ELEMENTS / (b * h * nk).max(1)).max(1);
         let attend = |q: Tensor<4>| softmax(q.matmul(k.clone()), 3).matmul(v.clone());
         let y = if nq <= chunk {
@@ -117,14 +134,80 @@ impl Block {
         }
     }
 
-    fn residual(&self, x: Tensor<3>, context: Option<Tensor<3>>) -> Tensor<3> {
-        let q = self.norm_q.forward(x.clone());
-        let kv = match (&self.norm_kv, context) {
-            (Some(n), Some(c)) => n.forward(c),
-            _ => q.clone(),
+    /// The block with its two residual branches zeroed (the attention's and
+    /// the MLP's output projections): an identity until it is trained, so a
+    /// block added to a trained network leaves its outputs as they were.
+    pub fn zero_residual(mut self) -> Self {
+        let zero = |l: Linear| Linear {
+            weight: Param::from_tensor(l.weight.val().zeros_like()),
+            bias: l.bias.map(|b| Param::from_tensor(b.val().zeros_like())),
         };
-        let x = x + self.attention.forward(q, kv);
+        self.attention.out = zero(self.attention.out);
+        self.mlp.fc2 = zero(self.mlp.fc2);
+        self
+    }
+
+    /// A readout block (`ModelConfig::articulation_readout`) started from a
+    /// trained block: its norms, query/key/value maps and MLP input copied
+    /// as new parameters (the context normed as the block normed its keys: a
+    /// self block's one norm), its two residual outputs zeroed. An identity
+    /// whose attention starts as the trained block's.
+    pub fn readout_from(block: &Block) -> Block {
+        /// Every parameter rebuilt from its value (a new leaf, a new id).
+        struct Fresh;
+        impl ModuleMapper for Fresh {
+            fn map_float<const D: usize>(&mut self, p: Param<Tensor<D>>) -> Param<Tensor<D>> {
+                Param::from_tensor(p.val().detach())
+            }
+        }
+        let b = block.clone().map(&mut Fresh);
+        let norm_kv = b.norm_kv.clone().unwrap_or_else(|| b.norm_q.clone().map(&mut Fresh));
+        Block {
+            norm_kv: Some(norm_kv),
+            kind: BlockKind::Cross,
+            direction: CrossDirection::PartQueries,
+            ..b
+        }
+        .zero_residual()
+    }
+
+    /// `queries` `[b, nq, dim]` updated from `context` `[b, nk, dim]` (a
+    /// cross block's residual step, whatever the block's direction).
+    pub fn attend(&self, queries: Tensor<3>, context: Tensor<3>) -> Tensor<3> {
+        self.residual(queries, Some(context))
+    }
+
+    /// The attention's keys and values of `context` in a cross block (after
+    /// its key/value norm): what [`Block::attend_projected`] takes, so that a
+    /// context can be projected once and attended to many times.
+    pub fn project_context(&self, context: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
+        let c = match &self.norm_kv {
+            Some(n) => n.forward(context),
+            None => context,
+        };
+        self.attention.project_context(c)
+    }
+
+    /// [`Block::attend`] on a context projected by [`Block::project_context`].
+    pub fn attend_projected(
+        &self,
+        queries: Tensor<3>,
+        keys: Tensor<3>,
+        values: Tensor<3>,
+    ) -> Tensor<3> {
+        let x = queries.clone()
+            + self.attention.forward_projected(self.norm_q.forward(queries), keys, values);
         x.clone() + self.mlp.forward(self.norm_mlp.forward(x))
+    }
+
+    /// The pre-LN residual step of `x`, attending to `context` (a cross
+    /// block) or to itself (a self block).
+    fn residual(&self, x: Tensor<3>, context: Option<Tensor<3>>) -> Tensor<3> {
+        let (keys, values) = match context {
+            Some(c) => self.project_context(c),
+            None => self.attention.project_context(self.norm_q.forward(x.clone())),
+        };
+        self.attend_projected(x, keys, values)
     }
 
     /// Updates `(image tokens, part tokens)`.
@@ -145,5 +228,39 @@ impl Block {
                 (image, parts)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    #[test]
+    fn a_block_with_zeroed_residuals_is_the_identity() {
+        let device = Device::flex();
+        let cfg = ModelConfig { dim: 16, heads: 2, ..ModelConfig::tiny() };
+        device.seed(5);
+        let block = Block::new(&cfg, BlockKind::Cross, &device);
+        let q = Tensor::<3>::random([3, 4, 16], Distribution::Default, &device);
+        let c = Tensor::<3>::random([3, 10, 16], Distribution::Default, &device);
+        let values = |t: Tensor<3>| t.into_data().iter::<f32>().collect::<Vec<_>>();
+        let (k, v) = block.project_context(c.clone());
+        let direct = values(block.attend(q.clone(), c.clone()));
+        for (a, b) in direct.iter().zip(values(block.attend_projected(q.clone(), k, v))) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+        assert_ne!(direct, values(q.clone()));
+        let zero = block.zero_residual();
+        assert_eq!(values(zero.attend(q.clone(), c.clone())), values(q.clone()));
+        // A readout from a self block: an identity too, with its queries,
+        // keys and values.
+        let trained = Block::new(&cfg, BlockKind::SelfAttention, &device);
+        let readout = Block::readout_from(&trained);
+        assert_eq!(readout.kind, BlockKind::Cross);
+        assert_eq!(values(readout.attend(q.clone(), c)), values(q));
+        let w = |l: &Linear| l.weight.val().into_data().iter::<f32>().collect::<Vec<_>>();
+        assert_eq!(w(&readout.attention.k), w(&trained.attention.k));
+        assert_ne!(readout.attention.k.weight.id, trained.attention.k.weight.id);
     }
 }

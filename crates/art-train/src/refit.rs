@@ -21,6 +21,17 @@
 //! other outputs start unchanged), and a gIoU term on the rest boxes
 //! ([`crate::losses::giou_loss`]) beside the box MSE.
 //!
+//! With `readout`, a cross-attention block is trained with the head
+//! (`ModelConfig::articulation_readout`): each part's articulation token
+//! queries the object's final image tokens once more, so the head is no
+//! longer limited to what the joint run put in the token. It is added with
+//! zeroed residual branches (an identity, so epoch 0 is still the starting
+//! head) and otherwise as a copy of the network's last block, whose
+//! attention already routes image tokens to part tokens. The image tokens
+//! are cached with the articulation tokens, and the readout's key/value
+//! projections are kept as copied, so that every object's keys and values
+//! are computed once ([`KeysValues`]).
+//!
 //! Held out: every `holdout_every`-th object (by sorted object name, a
 //! sample folder's name without its `_sN` sequence suffix, so that no
 //! sequence of a held-out object is trained on) scores each epoch; the
@@ -40,12 +51,13 @@ use crate::losses::{articulation_losses, binary_cross_entropy, LossWeights};
 use crate::train::TrainError;
 use art_model::heads::ArticulationHead;
 use art_model::model::decode_articulation;
+use art_model::transformer::Block;
 use art_model::{ArtModel, ModelConfig};
-use burn::module::Param;
+use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamWConfig, GradientsParams};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -73,6 +85,12 @@ pub struct RefitConfig {
     /// terms do not apply).
     pub weights: LossWeights,
     pub seed: u64,
+    /// Train a readout block with the head (`ModelConfig::articulation_readout`:
+    /// the articulation tokens query the final image tokens once more),
+    /// added as an identity so the refit starts from the same outputs.
+    /// Weights that have one keep it (and it is trained again).
+    #[serde(default)]
+    pub readout: bool,
 }
 
 impl Default for RefitConfig {
@@ -86,6 +104,7 @@ impl Default for RefitConfig {
             existence_every: 5,
             weights: LossWeights { bbox: 4.0, giou: 1.0, motion: 1.0, ..LossWeights::default() },
             seed: 0,
+            readout: false,
         }
     }
 }
@@ -151,6 +170,10 @@ struct Rows {
     dim: usize,
     tokens: Vec<f32>,
     targets: Targets,
+    /// With the readout: each row's object, the index of its image tokens
+    /// in [`Contexts`].
+    #[serde(default)]
+    context: Vec<usize>,
 }
 
 impl Rows {
@@ -158,7 +181,7 @@ impl Rows {
         self.targets.center.len()
     }
 
-    fn push(&mut self, tokens: &[f32], t: &Targets) {
+    fn push(&mut self, tokens: &[f32], t: &Targets, context: Option<usize>) {
         self.tokens.extend_from_slice(tokens);
         self.targets.center.extend_from_slice(&t.center);
         self.targets.size.extend_from_slice(&t.size);
@@ -167,14 +190,16 @@ impl Rows {
         self.targets.pivot.extend_from_slice(&t.pivot);
         self.targets.dynamics.extend(t.dynamics.iter().cloned());
         self.targets.limit.extend_from_slice(&t.limit);
+        if let Some(c) = context {
+            self.context.extend(std::iter::repeat_n(c, t.center.len()));
+        }
     }
 
-    /// Rows `idx` as a token tensor and their targets.
-    fn select(&self, idx: &[usize], device: &Device) -> (Tensor<2>, Targets) {
-        let x = gather_rows(&self.tokens, self.dim, idx, device);
+    /// The targets of rows `idx`.
+    fn targets(&self, idx: &[usize]) -> Targets {
         let t = &self.targets;
         let pick = |v: &[[f32; 3]]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
-        let targets = Targets {
+        Targets {
             center: pick(&t.center),
             size: pick(&t.size),
             motion: idx.iter().map(|&i| t.motion[i]).collect(),
@@ -182,8 +207,7 @@ impl Rows {
             pivot: pick(&t.pivot),
             dynamics: idx.iter().map(|&i| t.dynamics[i].clone()).collect(),
             limit: idx.iter().map(|&i| t.limit[i]).collect(),
-        };
-        (x, targets)
+        }
     }
 }
 
@@ -193,15 +217,129 @@ struct ExistenceRows {
     dim: usize,
     tokens: Vec<f32>,
     target: Vec<f32>,
+    /// As [`Rows::context`].
+    #[serde(default)]
+    context: Vec<usize>,
 }
 
-impl ExistenceRows {
-    fn select(&self, idx: &[usize], device: &Device) -> (Tensor<2>, Vec<f32>) {
-        (
-            gather_rows(&self.tokens, self.dim, idx, device),
-            idx.iter().map(|&i| self.target[i]).collect(),
-        )
+/// The final image tokens that the readout reads, one `[n, dim]` block per
+/// network run (kept only with the readout; in the token cache file they
+/// are a raw little-endian `f32` sidecar, `FILE.images`, not JSON).
+#[derive(Debug, Default)]
+struct Contexts {
+    n: usize,
+    dim: usize,
+    data: Vec<f32>,
+}
+
+impl Contexts {
+    /// Appends one run's image tokens; returns their index.
+    fn push(&mut self, image: &[f32]) -> usize {
+        self.data.extend_from_slice(image);
+        self.data.len() / (self.n * self.dim) - 1
     }
+
+    /// Blocks `ids` as `[ids.len(), n, dim]`.
+    fn gather(&self, ids: &[usize], device: &Device) -> Tensor<3> {
+        let m = self.n * self.dim;
+        let flat: Vec<f32> =
+            ids.iter().flat_map(|&i| self.data[i * m..(i + 1) * m].iter().copied()).collect();
+        Tensor::<3>::from_data(TensorData::new(flat, [ids.len(), self.n, self.dim]), device)
+    }
+
+    fn sidecar(tokens_file: &Path) -> PathBuf {
+        let mut name = tokens_file.as_os_str().to_owned();
+        name.push(".images");
+        PathBuf::from(name)
+    }
+
+    fn write(&self, path: &Path) -> Result<(), TrainError> {
+        let bytes: Vec<u8> = self.data.iter().flat_map(|v| v.to_le_bytes()).collect();
+        art_core::atomic::write_file(path, &bytes)?;
+        Ok(())
+    }
+
+    fn read(path: &Path, n: usize, dim: usize) -> Result<Self, TrainError> {
+        let bytes = std::fs::read(path).map_err(|e| art_core::Error::io(path, e))?;
+        if n * dim == 0 || !bytes.len().is_multiple_of(4 * n * dim) {
+            return Err(io_err(path, format!("not whole blocks of {n}×{dim} f32 image tokens")));
+        }
+        let data =
+            bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+        Ok(Contexts { n, dim, data })
+    }
+}
+
+/// The readout's keys and values of every context. Its key/value norm and
+/// projections are not trained (they keep the values they start from, the
+/// network's last block's, which the trained query and output projections
+/// adapt to), so each context is projected once rather than at every step (on the
+/// bundled run an epoch takes ≈ 11 s this way; with the projections
+/// trained, the first epoch had not ended after 5 minutes).
+struct KeysValues {
+    keys: Contexts,
+    values: Contexts,
+}
+
+impl KeysValues {
+    fn new(block: &Block, contexts: &Contexts, device: &Device) -> Self {
+        let count = contexts.data.len() / (contexts.n * contexts.dim).max(1);
+        let empty = || Contexts { n: contexts.n, dim: contexts.dim, data: vec![] };
+        let (mut keys, mut values) = (empty(), empty());
+        for ids in (0..count).collect::<Vec<_>>().chunks(64) {
+            let (k, v) = block.project_context(contexts.gather(ids, device));
+            keys.data.extend(k.into_data().iter::<f32>());
+            values.data.extend(v.into_data().iter::<f32>());
+        }
+        KeysValues { keys, values }
+    }
+}
+
+/// What the refit trains: the head, and the readout block where there is one.
+#[derive(Module, Debug)]
+struct Reader {
+    head: ArticulationHead,
+    readout: Option<Block>,
+}
+
+/// The head's input for rows `idx` of a token buffer (`[rows, dim]`, with
+/// each row's context): the cached tokens themselves, or with the readout
+/// the tokens updated from their objects' image tokens. The rows of one
+/// object query one context together, padded to the largest count of rows
+/// per object in `idx` (a query row attends to the image tokens only, so the
+/// padding changes nothing and is dropped after).
+fn head_inputs(
+    readout: Option<(&Block, &KeysValues)>,
+    (tokens, dim, context): (&[f32], usize, &[usize]),
+    idx: &[usize],
+    device: &Device,
+) -> Tensor<2> {
+    let Some((block, kv)) = readout else { return gather_rows(tokens, dim, idx, device) };
+    let mut objects: Vec<usize> = vec![];
+    let mut counts: Vec<usize> = vec![];
+    let mut slot_of: Vec<(usize, usize)> = Vec::with_capacity(idx.len());
+    let mut group = std::collections::HashMap::new();
+    for &i in idx {
+        let g = *group.entry(context[i]).or_insert_with(|| {
+            objects.push(context[i]);
+            counts.push(0);
+            objects.len() - 1
+        });
+        slot_of.push((g, counts[g]));
+        counts[g] += 1;
+    }
+    let width = counts.iter().copied().max().unwrap_or(1);
+    let mut queries = vec![0f32; objects.len() * width * dim];
+    for (&i, &(g, k)) in idx.iter().zip(&slot_of) {
+        queries[(g * width + k) * dim..][..dim].copy_from_slice(&tokens[i * dim..(i + 1) * dim]);
+    }
+    let queries =
+        Tensor::<3>::from_data(TensorData::new(queries, [objects.len(), width, dim]), device);
+    let (keys, values) = (kv.keys.gather(&objects, device), kv.values.gather(&objects, device));
+    let out =
+        block.attend_projected(queries, keys, values).reshape([objects.len() * width, dim]);
+    let flat: Vec<i64> = slot_of.iter().map(|&(g, k)| (g * width + k) as i64).collect();
+    out.select(0, Tensor::<1, Int>::from_data(TensorData::new(flat, [idx.len()]), device))
 }
 
 /// Rows `idx` of a row-major `[n, dim]` token buffer as a `[idx.len(), dim]` tensor.
@@ -222,6 +360,11 @@ struct TokenCache {
     train_e: ExistenceRows,
     holdout_e: ExistenceRows,
     extract_seconds: f64,
+    /// Image tokens per context (0 without the readout).
+    #[serde(default)]
+    context_tokens: usize,
+    #[serde(skip)]
+    contexts: Contexts,
 }
 
 fn fingerprint(weights: &Path, dirs: &[PathBuf], cfg: &RefitConfig) -> Result<String, TrainError> {
@@ -239,7 +382,8 @@ fn fingerprint(weights: &Path, dirs: &[PathBuf], cfg: &RefitConfig) -> Result<St
         eat(d.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
         eat(b"/");
     }
-    eat(format!("{} {}", cfg.holdout_every, cfg.existence_every).as_bytes());
+    let readout = if cfg.readout { " readout" } else { "" };
+    eat(format!("{} {}{readout}", cfg.holdout_every, cfg.existence_every).as_bytes());
     Ok(format!("{h:016x}"))
 }
 
@@ -247,8 +391,11 @@ fn fingerprint(weights: &Path, dirs: &[PathBuf], cfg: &RefitConfig) -> Result<St
 struct SampleTokens {
     tokens: Vec<f32>,
     targets: Targets,
-    /// All-slot tokens of the non-base slots and their existence targets.
-    existence: Option<(Vec<f32>, Vec<f32>)>,
+    /// The final image tokens (with the readout).
+    image: Option<Vec<f32>>,
+    /// All-slot tokens of the non-base slots, their existence targets and
+    /// that run's image tokens (with the readout).
+    existence: Option<(Vec<f32>, Vec<f32>, Option<Vec<f32>>)>,
 }
 
 /// Sample `i`'s articulation tokens (and, for every `existence_every`-th
@@ -262,17 +409,21 @@ fn sample_tokens(
     let mcfg = &frozen.config;
     let dim = mcfg.dim;
     let s = load_inputs(dir, mcfg)?;
-    let tokens = tensor_values(frozen.articulation_tokens(&s.views, s.parts)?);
+    let run = |parts: usize| -> Result<(Vec<f32>, Option<Vec<f32>>), TrainError> {
+        let (art, image) = frozen.articulation_tokens(&s.views, parts)?;
+        Ok((tensor_values(art), cfg.readout.then(|| tensor_values(image))))
+    };
+    let (tokens, image) = run(s.parts)?;
     let existence =
         if cfg.existence_every > 0 && i.is_multiple_of(cfg.existence_every) && s.parts < mcfg.slots
         {
-            let all = tensor_values(frozen.articulation_tokens(&s.views, mcfg.slots)?);
+            let (all, image) = run(mcfg.slots)?;
             let target = (1..mcfg.slots).map(|k| if k < s.parts { 1.0 } else { 0.0 }).collect();
-            Some((all[dim..].to_vec(), target))
+            Some((all[dim..].to_vec(), target, image))
         } else {
             None
         };
-    Ok(SampleTokens { tokens, targets: s.targets, existence })
+    Ok(SampleTokens { tokens, targets: s.targets, image, existence })
 }
 
 /// Runs the frozen network of `model_path` over every sample and keeps its
@@ -328,13 +479,30 @@ fn extract_tokens(
         (Rows { dim, ..Rows::default() }, Rows { dim, ..Rows::default() });
     let (mut train_e, mut holdout_e) =
         (ExistenceRows { dim, ..Default::default() }, ExistenceRows { dim, ..Default::default() });
+    // The readout batches objects' image tokens, so every sample needs the
+    // same number of them (the same number of views).
+    let images = samples.iter().flat_map(|s| {
+        s.image.iter().chain(s.existence.as_ref().and_then(|e| e.2.as_ref()))
+    });
+    let n = images.clone().next().map_or(0, |x| x.len() / dim);
+    if images.clone().any(|x| x.len() != n * dim) {
+        return Err(TrainError::Invalid(
+            "refit --readout: the samples have different numbers of views".into(),
+        ));
+    }
+    let mut contexts = Contexts { n, dim, data: vec![] };
     for (s, &h) in samples.iter().zip(held) {
         let (rows, erows) =
             if h { (&mut holdout, &mut holdout_e) } else { (&mut train, &mut train_e) };
-        rows.push(&s.tokens, &s.targets);
-        if let Some((tokens, target)) = &s.existence {
+        let context = s.image.as_deref().map(|x| contexts.push(x));
+        rows.push(&s.tokens, &s.targets, context);
+        if let Some((tokens, target, image)) = &s.existence {
             erows.tokens.extend_from_slice(tokens);
             erows.target.extend_from_slice(target);
+            if let Some(x) = image {
+                let c = contexts.push(x);
+                erows.context.extend(std::iter::repeat_n(c, target.len()));
+            }
         }
     }
     Ok(TokenCache {
@@ -344,6 +512,8 @@ fn extract_tokens(
         train_e,
         holdout_e,
         extract_seconds: clock.elapsed().as_secs_f64(),
+        context_tokens: contexts.n,
+        contexts,
     })
 }
 
@@ -374,23 +544,28 @@ fn tensor_values(t: Tensor<2>) -> Vec<f32> {
     t.into_data().iter::<f32>().collect()
 }
 
-/// The weighted articulation losses of `head` on rows `idx` (and existence
-/// rows `eidx`), as a scalar tensor and its parts.
+/// The weighted articulation losses of `reader` on rows `idx` (and
+/// existence rows `eidx`), as a scalar tensor and its parts.
 fn head_losses(
-    head: &ArticulationHead,
+    reader: &Reader,
     cfg: &ModelConfig,
     weights: &LossWeights,
-    rows: (&Rows, &[usize]),
-    existence: (&ExistenceRows, &[usize]),
+    (rows, idx): (&Rows, &[usize]),
+    (erows, eidx): (&ExistenceRows, &[usize]),
+    kv: Option<&KeysValues>,
     device: &Device,
 ) -> (Tensor<1>, HeadLosses) {
-    let (x, targets) = rows.0.select(rows.1, device);
-    let a = articulation_losses(&decode_articulation(head, x, cfg), &targets, true, device);
-    let e = if existence.1.is_empty() {
+    let readout = reader.readout.as_ref().zip(kv);
+    let x = head_inputs(readout, (&rows.tokens, rows.dim, &rows.context), idx, device);
+    let targets = rows.targets(idx);
+    let a = articulation_losses(&decode_articulation(&reader.head, x, cfg), &targets, true, device);
+    let e = if eidx.is_empty() {
         Tensor::<1>::zeros([1], device)
     } else {
-        let (x, y) = existence.0.select(existence.1, device);
-        binary_cross_entropy(decode_articulation(head, x, cfg).existence, &y, device)
+        let tokens = (erows.tokens.as_slice(), erows.dim, erows.context.as_slice());
+        let x = head_inputs(readout, tokens, eidx, device);
+        let y: Vec<f32> = eidx.iter().map(|&i| erows.target[i]).collect();
+        binary_cross_entropy(decode_articulation(&reader.head, x, cfg).existence, &y, device)
     };
     let total = a.weighted(weights) + e.clone() * weights.existence;
     let s = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
@@ -406,6 +581,36 @@ fn head_losses(
         limit: s(&a.limit),
     };
     (total, parts)
+}
+
+/// One epoch's batches of training rows, about `batch` rows each: rows in
+/// a shuffled order, or with the readout whole objects in a shuffled order
+/// (an object's rows share their image tokens, which are the cost).
+fn epoch_batches(rows: &Rows, batch: usize, readout: bool, rng: &mut ChaCha8Rng) -> Vec<Vec<usize>> {
+    if !readout {
+        let mut order: Vec<usize> = (0..rows.len()).collect();
+        order.shuffle(rng);
+        return order.chunks(batch).map(<[usize]>::to_vec).collect();
+    }
+    // Rows are pushed object by object, so an object's rows are a run.
+    let mut objects: Vec<std::ops::Range<usize>> = vec![];
+    for (i, c) in rows.context.iter().enumerate() {
+        match objects.last_mut() {
+            Some(r) if rows.context[r.start] == *c => r.end = i + 1,
+            _ => objects.push(i..i + 1),
+        }
+    }
+    objects.shuffle(rng);
+    let mut batches: Vec<Vec<usize>> = vec![vec![]];
+    for r in objects {
+        if batches.last().is_some_and(|b| b.len() >= batch) {
+            batches.push(vec![]);
+        }
+        if let Some(b) = batches.last_mut() {
+            b.extend(r);
+        }
+    }
+    batches
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
@@ -451,13 +656,18 @@ pub fn refit_articulation_head(
             cfg.holdout_every
         )));
     }
+    // Weights with a readout keep it.
+    let cfg = &RefitConfig { readout: cfg.readout || mcfg.articulation_readout, ..cfg.clone() };
     // 1. The tokens: from the cache file when it is of this network, data
     // and split, else computed (and written there).
     let fingerprint = fingerprint(weights, &dirs, cfg)?;
     let cached = match tokens_file {
         Some(f) if f.is_file() => {
             let text = std::fs::read_to_string(f).map_err(|e| art_core::Error::io(f, e))?;
-            let c: TokenCache = serde_json::from_str(&text).map_err(|e| io_err(f, e))?;
+            let mut c: TokenCache = serde_json::from_str(&text).map_err(|e| io_err(f, e))?;
+            if c.fingerprint == fingerprint && cfg.readout {
+                c.contexts = Contexts::read(&Contexts::sidecar(f), c.context_tokens, c.train.dim)?;
+            }
             (c.fingerprint == fingerprint).then_some(c)
         }
         _ => None,
@@ -467,15 +677,19 @@ pub fn refit_articulation_head(
         None => {
             let c = extract_tokens(&model_path, device, &dirs, &held, cfg, fingerprint, progress)?;
             if let Some(f) = tokens_file {
+                if cfg.readout {
+                    c.contexts.write(&Contexts::sidecar(f))?;
+                }
                 let text = serde_json::to_string(&c).map_err(|e| io_err(f, e))?;
                 art_core::atomic::write_file(f, text.as_bytes())?;
             }
             c
         }
     };
-    let TokenCache { train, holdout, train_e, holdout_e, extract_seconds, .. } = tokens;
+    let TokenCache { train, holdout, train_e, holdout_e, extract_seconds, contexts, .. } = tokens;
 
-    // 2. Train the head on the cache, from its jointly trained weights.
+    // 2. Train the head (and the readout) on the cache, from the jointly
+    // trained weights.
     let ad = device.clone().autodiff();
     let mut model = art_model::checkpoint::load(&model_path, None, &ad)?;
     let mut head = model.articulation_head.clone();
@@ -483,7 +697,16 @@ pub fn refit_articulation_head(
         head = with_limit_output(head, &ad);
         model.config.limit_output = true;
     }
+    model.config.articulation_readout = cfg.readout;
     let mcfg = model.config.clone();
+    let readout = match (&model.readout, model.blocks.last()) {
+        (Some(block), _) => Some(block.clone()),
+        (None, Some(last)) if cfg.readout => Some(Block::readout_from(last)),
+        _ => None,
+    };
+    let kv = readout.as_ref().map(|b| KeysValues::new(b, &contexts, &ad));
+    drop(contexts);
+    let mut reader = Reader { head, readout };
     let mut optim = AdamWConfig::new()
         .with_beta_1(0.9)
         .with_beta_2(0.95)
@@ -492,24 +715,27 @@ pub fn refit_articulation_head(
         .init();
     let all_holdout: Vec<usize> = (0..holdout.len()).collect();
     let all_holdout_e: Vec<usize> = (0..holdout_e.target.len()).collect();
-    let score = |h: &ArticulationHead| {
+    let score = |r: &Reader| {
         head_losses(
-            h,
+            r,
             &mcfg,
             &cfg.weights,
             (&holdout, &all_holdout),
             (&holdout_e, &all_holdout_e),
+            kv.as_ref(),
             &ad,
         )
         .1
     };
-    let start = score(&head);
+    let start = score(&reader);
     let mut lines = Vec::with_capacity(cfg.epochs + 1);
     let first = RefitEpoch { epoch: 0, train_loss: 0.0, holdout: start, lr: 0.0, seconds: 0.0 };
     progress(&RefitProgress::Epoch(first.clone()));
     lines.push(first);
-    let (mut best, mut best_epoch, mut best_head) = (start, 0, head.clone());
+    let (mut best, mut best_epoch, mut best_reader) = (start, 0, reader.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    // With the readout, batches are whole objects of about `batch` rows,
+    // so the step count is approximate (the cosine stops at its last step).
     let steps_per_epoch = train.len().div_ceil(cfg.batch);
     let total_steps = (steps_per_epoch * cfg.epochs).max(1);
     // Existence rows per step, so one epoch also passes over them once.
@@ -517,45 +743,52 @@ pub fn refit_articulation_head(
     let mut step = 0usize;
     for epoch in 1..=cfg.epochs {
         let clock = std::time::Instant::now();
-        let mut order: Vec<usize> = (0..train.len()).collect();
-        order.shuffle(&mut rng);
+        let batches = epoch_batches(&train, cfg.batch, cfg.readout, &mut rng);
         let mut e_order: Vec<usize> = (0..train_e.target.len()).collect();
         e_order.shuffle(&mut rng);
         let mut sum = 0.0f64;
         let mut lr = cfg.lr;
-        for (b, idx) in order.chunks(cfg.batch).enumerate() {
+        for (b, idx) in batches.iter().enumerate() {
             let e_idx: Vec<usize> =
                 e_order.iter().skip(b * e_batch).take(e_batch).copied().collect();
-            let (loss, parts) =
-                head_losses(&head, &mcfg, &cfg.weights, (&train, idx), (&train_e, &e_idx), &ad);
+            let (loss, parts) = head_losses(
+                &reader,
+                &mcfg,
+                &cfg.weights,
+                (&train, idx),
+                (&train_e, &e_idx),
+                kv.as_ref(),
+                &ad,
+            );
             if !parts.total.is_finite() {
                 return Err(TrainError::NonFinite { step, value: parts.total });
             }
             sum += parts.total as f64;
-            let grads = GradientsParams::from_grads(loss.backward(), &head);
-            let progress_frac = step as f64 / total_steps as f64;
+            let grads = GradientsParams::from_grads(loss.backward(), &reader);
+            let progress_frac = (step as f64 / total_steps as f64).min(1.0);
             lr =
                 cfg.lr * (0.05 + 0.95 * 0.5 * (1.0 + (std::f64::consts::PI * progress_frac).cos()));
-            head = optim.step(lr, head, grads);
+            reader = optim.step(lr, reader, grads);
             step += 1;
         }
-        let holdout_losses = score(&head);
+        let holdout_losses = score(&reader);
         let line = RefitEpoch {
             epoch,
-            train_loss: (sum / steps_per_epoch.max(1) as f64) as f32,
+            train_loss: (sum / batches.len().max(1) as f64) as f32,
             holdout: holdout_losses,
             lr,
             seconds: clock.elapsed().as_secs_f64(),
         };
         if holdout_losses.total < best.total {
-            (best, best_epoch, best_head) = (holdout_losses, epoch, head.clone());
+            (best, best_epoch, best_reader) = (holdout_losses, epoch, reader.clone());
         }
         progress(&RefitProgress::Epoch(line.clone()));
         lines.push(line);
     }
 
     // 3. Write the weights folder.
-    model.articulation_head = best_head;
+    model.articulation_head = best_reader.head;
+    model.readout = best_reader.readout;
     let report = RefitReport {
         config: cfg.clone(),
         source: weights.to_path_buf(),

@@ -1,6 +1,7 @@
-//! The articulation-head refit: it learns on the cached tokens, leaves every
-//! other weight as it was, writes a loadable weights folder, and is
-//! deterministic, from the network or from its token cache.
+//! The articulation-head refit (with and without the readout block): it
+//! learns on the cached tokens, leaves every other weight as it was, writes
+//! a loadable weights folder, and is deterministic, from the network or from
+//! its token cache.
 
 use art_data::dataset::{generate, DatasetSpec, Split};
 use art_data::sample::SampleSettings;
@@ -54,11 +55,21 @@ fn read_lines(path: &Path) -> Vec<RefitEpoch> {
 
 #[test]
 fn the_refit_learns_the_head_only_and_is_deterministic() {
+    refit_learns_and_is_deterministic(false);
+}
+
+#[test]
+fn the_refit_with_a_readout_learns_and_is_deterministic() {
+    refit_learns_and_is_deterministic(true);
+}
+
+fn refit_learns_and_is_deterministic(readout: bool) {
     let root = tempfile::tempdir().expect("tmp");
     let data = root.path().join("data");
     dataset(&data);
     let source = weights(&data, &root.path().join("run"));
-    let cfg = RefitConfig { epochs: 25, batch: 8, holdout_every: 3, ..RefitConfig::default() };
+    let cfg =
+        RefitConfig { epochs: 25, batch: 8, holdout_every: 3, readout, ..RefitConfig::default() };
     let device = Device::flex();
     let out = root.path().join("refit");
     let tokens = root.path().join("tokens.json");
@@ -66,6 +77,7 @@ fn the_refit_learns_the_head_only_and_is_deterministic() {
         refit_articulation_head(&source, &data, &out, &cfg, Some(&tokens), &device, &mut |_| {})
             .expect("refit");
     assert!(tokens.is_file(), "the token cache is written");
+    assert_eq!(root.path().join("tokens.json.images").is_file(), readout, "image tokens");
     assert_eq!(report.train_samples + report.holdout_samples, 12);
     assert_eq!(report.holdout_samples, 4, "2 of 6 objects, both sequences each");
     assert!(report.best.total <= report.start.total);
@@ -93,6 +105,8 @@ fn the_refit_learns_the_head_only_and_is_deterministic() {
         a.articulation.limit.is_none() && b.articulation.limit.is_some(),
         "the refit adds the limit output"
     );
+    assert_eq!(after.config.articulation_readout, readout);
+    assert_eq!(after.readout.is_some(), readout);
     for name in ["decoder.safetensors", "decoder.json", "refit.json", "refit.png"] {
         assert!(out.join(name).is_file(), "{name}");
     }
