@@ -19,6 +19,10 @@ mkdir -p "$work"
 # Test split (seeds training never touches), with novel views for PSNR.
 "$art" generate --category all --count 15 --split test --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-test"
+# Validation split, the same size (its own seed range): where variants of a
+# stage are compared, so that the test split only reports.
+"$art" generate --category all --count 15 --split val --views 4 --novel 4 \
+  --res 64 --sup-res 64 -o "$work/data-val"
 resume() { if [ -f "$1/checkpoint/state.json" ]; then echo --resume; fi; }
 # Across sessions: the committed state of the articulated run
 # (weights/tiny/resume: parameters with their ids, optimizer, step and RNG,
