@@ -100,9 +100,9 @@ impl ArtModel {
             norm: LayerNormConfig::new(config.dim).init(device),
             plane_head: PlaneHead::new(config, device),
             articulation_head: ArticulationHead::new(config, device),
-            readout: config.articulation_readout.then(|| {
-                Block::new(config, crate::BlockKind::Cross, device).zero_residual()
-            }),
+            readout: config
+                .articulation_readout
+                .then(|| Block::new(config, crate::BlockKind::Cross, device).zero_residual()),
             config: config.clone(),
             dino: None,
         })

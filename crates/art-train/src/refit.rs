@@ -164,16 +164,34 @@ pub enum RefitProgress {
     Epoch(RefitEpoch),
 }
 
-/// Cached articulation tokens with their targets (one row per part).
+/// Cached token rows `[rows, dim]` (row-major), with each row's object where
+/// the readout needs one.
 #[derive(Debug, Default, Serialize, Deserialize)]
-struct Rows {
+struct TokenRows {
     dim: usize,
     tokens: Vec<f32>,
-    targets: Targets,
     /// With the readout: each row's object, the index of its image tokens
     /// in [`Contexts`].
     #[serde(default)]
     context: Vec<usize>,
+}
+
+impl TokenRows {
+    /// Appends the rows of one network run (of context `context`, with the readout).
+    fn push(&mut self, tokens: &[f32], context: Option<usize>) {
+        self.tokens.extend_from_slice(tokens);
+        if let Some(c) = context {
+            self.context.extend(std::iter::repeat_n(c, tokens.len() / self.dim));
+        }
+    }
+}
+
+/// Cached articulation tokens with their targets (one row per part).
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct Rows {
+    #[serde(flatten)]
+    tokens: TokenRows,
+    targets: Targets,
 }
 
 impl Rows {
@@ -182,7 +200,7 @@ impl Rows {
     }
 
     fn push(&mut self, tokens: &[f32], t: &Targets, context: Option<usize>) {
-        self.tokens.extend_from_slice(tokens);
+        self.tokens.push(tokens, context);
         self.targets.center.extend_from_slice(&t.center);
         self.targets.size.extend_from_slice(&t.size);
         self.targets.motion.extend_from_slice(&t.motion);
@@ -190,9 +208,6 @@ impl Rows {
         self.targets.pivot.extend_from_slice(&t.pivot);
         self.targets.dynamics.extend(t.dynamics.iter().cloned());
         self.targets.limit.extend_from_slice(&t.limit);
-        if let Some(c) = context {
-            self.context.extend(std::iter::repeat_n(c, t.center.len()));
-        }
     }
 
     /// The targets of rows `idx`.
@@ -214,12 +229,9 @@ impl Rows {
 /// Cached all-slot tokens of the non-base slots with their existence targets.
 #[derive(Debug, Default, Serialize, Deserialize)]
 struct ExistenceRows {
-    dim: usize,
-    tokens: Vec<f32>,
+    #[serde(flatten)]
+    tokens: TokenRows,
     target: Vec<f32>,
-    /// As [`Rows::context`].
-    #[serde(default)]
-    context: Vec<usize>,
 }
 
 /// The final image tokens that the readout reads, one `[n, dim]` block per
@@ -273,8 +285,8 @@ impl Contexts {
 /// The readout's keys and values of every context. Its key/value norm and
 /// projections are not trained (they keep the values they start from, the
 /// network's last block's, which the trained query and output projections
-/// adapt to), so each context is projected once rather than at every step (on the
-/// bundled run an epoch takes ≈ 11 s this way; with the projections
+/// adapt to), so each context is projected once rather than at every step
+/// (on the bundled run an epoch takes ≈ 11 s this way; with the projections
 /// trained, the first epoch had not ended after 5 minutes).
 struct KeysValues {
     keys: Contexts,
@@ -302,18 +314,19 @@ struct Reader {
     readout: Option<Block>,
 }
 
-/// The head's input for rows `idx` of a token buffer (`[rows, dim]`, with
-/// each row's context): the cached tokens themselves, or with the readout
-/// the tokens updated from their objects' image tokens. The rows of one
-/// object query one context together, padded to the largest count of rows
-/// per object in `idx` (a query row attends to the image tokens only, so the
-/// padding changes nothing and is dropped after).
+/// The head's input for rows `idx` of `rows`: the cached tokens themselves,
+/// or with the readout the tokens updated from their objects' image tokens.
+/// The rows of one object query one context together, padded to the largest
+/// count of rows per object in `idx` (a query row attends to the image
+/// tokens only, so the padding changes nothing and is dropped after).
 fn head_inputs(
     readout: Option<(&Block, &KeysValues)>,
-    (tokens, dim, context): (&[f32], usize, &[usize]),
+    rows: &TokenRows,
     idx: &[usize],
     device: &Device,
 ) -> Tensor<2> {
+    let TokenRows { dim, tokens, context } = rows;
+    let dim = *dim;
     let Some((block, kv)) = readout else { return gather_rows(tokens, dim, idx, device) };
     let mut objects: Vec<usize> = vec![];
     let mut counts: Vec<usize> = vec![];
@@ -336,8 +349,7 @@ fn head_inputs(
     let queries =
         Tensor::<3>::from_data(TensorData::new(queries, [objects.len(), width, dim]), device);
     let (keys, values) = (kv.keys.gather(&objects, device), kv.values.gather(&objects, device));
-    let out =
-        block.attend_projected(queries, keys, values).reshape([objects.len() * width, dim]);
+    let out = block.attend_projected(queries, keys, values).reshape([objects.len() * width, dim]);
     let flat: Vec<i64> = slot_of.iter().map(|&(g, k)| (g * width + k) as i64).collect();
     out.select(0, Tensor::<1, Int>::from_data(TensorData::new(flat, [idx.len()]), device))
 }
@@ -475,15 +487,15 @@ fn extract_tokens(
         Ok::<_, TrainError>(first)
     })?;
     let dim = frozen.config.dim;
-    let (mut train, mut holdout) =
-        (Rows { dim, ..Rows::default() }, Rows { dim, ..Rows::default() });
-    let (mut train_e, mut holdout_e) =
-        (ExistenceRows { dim, ..Default::default() }, ExistenceRows { dim, ..Default::default() });
+    let rows = || Rows { tokens: TokenRows { dim, ..Default::default() }, ..Default::default() };
+    let erows =
+        || ExistenceRows { tokens: TokenRows { dim, ..Default::default() }, target: vec![] };
+    let (mut train, mut holdout, mut train_e, mut holdout_e) = (rows(), rows(), erows(), erows());
     // The readout batches objects' image tokens, so every sample needs the
     // same number of them (the same number of views).
-    let images = samples.iter().flat_map(|s| {
-        s.image.iter().chain(s.existence.as_ref().and_then(|e| e.2.as_ref()))
-    });
+    let images = samples
+        .iter()
+        .flat_map(|s| s.image.iter().chain(s.existence.as_ref().and_then(|e| e.2.as_ref())));
     let n = images.clone().next().map_or(0, |x| x.len() / dim);
     if images.clone().any(|x| x.len() != n * dim) {
         return Err(TrainError::Invalid(
@@ -497,12 +509,8 @@ fn extract_tokens(
         let context = s.image.as_deref().map(|x| contexts.push(x));
         rows.push(&s.tokens, &s.targets, context);
         if let Some((tokens, target, image)) = &s.existence {
-            erows.tokens.extend_from_slice(tokens);
+            erows.tokens.push(tokens, image.as_deref().map(|x| contexts.push(x)));
             erows.target.extend_from_slice(target);
-            if let Some(x) = image {
-                let c = contexts.push(x);
-                erows.context.extend(std::iter::repeat_n(c, target.len()));
-            }
         }
     }
     Ok(TokenCache {
@@ -556,14 +564,13 @@ fn head_losses(
     device: &Device,
 ) -> (Tensor<1>, HeadLosses) {
     let readout = reader.readout.as_ref().zip(kv);
-    let x = head_inputs(readout, (&rows.tokens, rows.dim, &rows.context), idx, device);
+    let x = head_inputs(readout, &rows.tokens, idx, device);
     let targets = rows.targets(idx);
     let a = articulation_losses(&decode_articulation(&reader.head, x, cfg), &targets, true, device);
     let e = if eidx.is_empty() {
         Tensor::<1>::zeros([1], device)
     } else {
-        let tokens = (erows.tokens.as_slice(), erows.dim, erows.context.as_slice());
-        let x = head_inputs(readout, tokens, eidx, device);
+        let x = head_inputs(readout, &erows.tokens, eidx, device);
         let y: Vec<f32> = eidx.iter().map(|&i| erows.target[i]).collect();
         binary_cross_entropy(decode_articulation(&reader.head, x, cfg).existence, &y, device)
     };
@@ -586,7 +593,12 @@ fn head_losses(
 /// One epoch's batches of training rows, about `batch` rows each: rows in
 /// a shuffled order, or with the readout whole objects in a shuffled order
 /// (an object's rows share their image tokens, which are the cost).
-fn epoch_batches(rows: &Rows, batch: usize, readout: bool, rng: &mut ChaCha8Rng) -> Vec<Vec<usize>> {
+fn epoch_batches(
+    rows: &Rows,
+    batch: usize,
+    readout: bool,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec<usize>> {
     if !readout {
         let mut order: Vec<usize> = (0..rows.len()).collect();
         order.shuffle(rng);
@@ -594,9 +606,10 @@ fn epoch_batches(rows: &Rows, batch: usize, readout: bool, rng: &mut ChaCha8Rng)
     }
     // Rows are pushed object by object, so an object's rows are a run.
     let mut objects: Vec<std::ops::Range<usize>> = vec![];
-    for (i, c) in rows.context.iter().enumerate() {
+    let context = &rows.tokens.context;
+    for (i, c) in context.iter().enumerate() {
         match objects.last_mut() {
-            Some(r) if rows.context[r.start] == *c => r.end = i + 1,
+            Some(r) if context[r.start] == *c => r.end = i + 1,
             _ => objects.push(i..i + 1),
         }
     }
@@ -666,7 +679,8 @@ pub fn refit_articulation_head(
             let text = std::fs::read_to_string(f).map_err(|e| art_core::Error::io(f, e))?;
             let mut c: TokenCache = serde_json::from_str(&text).map_err(|e| io_err(f, e))?;
             if c.fingerprint == fingerprint && cfg.readout {
-                c.contexts = Contexts::read(&Contexts::sidecar(f), c.context_tokens, c.train.dim)?;
+                c.contexts =
+                    Contexts::read(&Contexts::sidecar(f), c.context_tokens, c.train.tokens.dim)?;
             }
             (c.fingerprint == fingerprint).then_some(c)
         }
