@@ -59,7 +59,9 @@ articulated --steps 12000 --stop-at "${ART_STOP:-12000}" --loss-weights bbox=8,m
 # The head refit: the network frozen, its articulation tokens and final
 # image tokens of every training sample cached, the articulation head (with
 # the upper-limit output added) and a readout block (articulation tokens
-# querying the image tokens) trained on them; every 10th training object
-# held out picks the epoch.
+# querying the image tokens, once per state on that state's views alone)
+# trained on them; every 10th training object held out picks the epoch.
+# (When the run folder was seeded from weights/tiny/resume, the articulated
+# calls above had no step left to run and only exported its weights.)
 "$art" refit --weights "$work/articulated/checkpoint" --data "$work/data-train" \
-  --readout --epochs 60 -o "$work/refit"
+  --per-state --epochs 40 -o "$work/refit"

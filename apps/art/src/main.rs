@@ -239,6 +239,11 @@ struct RefitArgs {
     /// ≈ 0.3 MB a sample in memory (and in `--tokens FILE.images`).
     #[arg(long)]
     readout: bool,
+    /// With the readout: one readout per state, on that state's views
+    /// alone, so that each state's joint value is read from its own images
+    /// (`readout_per_state` in model.json; implies `--readout`).
+    #[arg(long)]
+    per_state: bool,
     /// Keep the cached tokens in this file (JSON), to refit the same weights
     /// on the same data again without running the network (recomputed when
     /// the file is of other weights or data).
@@ -486,6 +491,7 @@ fn refit(a: RefitArgs) -> Result<()> {
         lr: a.lr,
         seed: a.seed,
         readout: a.readout,
+        per_state: a.per_state,
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;

@@ -437,3 +437,57 @@ fn demo_runs_end_to_end_on_the_bundled_weights() {
     let err = fails(&["demo", "--category", "static", "-o", s(&dir.path().join("x"))]);
     assert!(err.contains("--category"), "{err}");
 }
+
+/// The joint values of a reconstruction's movable parts, per state.
+fn predicted_values(rec: &Path) -> Vec<Vec<f64>> {
+    let parts = art_core::formats::parts_json::read_parts_json(&rec.join("parts.json"), true)
+        .expect("parts.json");
+    parts.parts.iter().skip(1).map(|p| p.values.clone()).collect()
+}
+
+#[test]
+fn the_bundled_weights_read_each_state_from_its_own_images() {
+    // A laptop of the test split, reconstructed as it is and with the
+    // `state` labels of its frames swapped (the swapped capture points at
+    // the same image files): the lid's predicted opening must follow the
+    // images, not the state index.
+    let dir = tempfile::tempdir().expect("tmp");
+    let data = dir.path().join("data");
+    let gen = ["generate", "--category", "laptop", "--count", "1", "--split", "test"];
+    let res = ["--views", "4", "--novel", "0", "--res", "64", "--sup-res", "64"];
+    ok(&[&gen[..], &res[..], &["-o", s(&data)]].concat());
+    let sample = data.join("laptop_2000000_s0");
+    let text = std::fs::read_to_string(sample.join("transforms.json")).expect("transforms");
+    let mut t: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let prefix = |v: &mut serde_json::Value| {
+        if let Some(p) = v.as_str() {
+            *v = format!("../data/laptop_2000000_s0/{p}").into();
+        }
+    };
+    for f in t["frames"].as_array_mut().expect("frames") {
+        let state = f["state"].as_u64().expect("state");
+        f["state"] = (1 - state).into();
+        for key in ["file_path", "mask_path", "depth_path", "partmask_path"] {
+            prefix(&mut f[key]);
+        }
+        for p in f["part_paths"].as_array_mut().into_iter().flatten() {
+            prefix(p);
+        }
+    }
+    let swapped = dir.path().join("swapped");
+    std::fs::create_dir_all(&swapped).expect("mkdir");
+    std::fs::write(swapped.join("transforms.json"), t.to_string()).expect("write");
+
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    ok(&["reconstruct", s(&sample), "--mesh-res", "8", "-o", s(&a)]);
+    ok(&["reconstruct", s(&swapped), "--mesh-res", "8", "-o", s(&b)]);
+    let truth = art_core::formats::parts_json::read_parts_json(&sample.join("gt/parts.json"), true)
+        .expect("gt");
+    let delta = |v: &[f64]| v[0] - v[1];
+    let true_delta = delta(&truth.parts[1].values);
+    let (pa, pb) = (predicted_values(&a), predicted_values(&b));
+    let (da, db) = (delta(&pa[0]), delta(&pb[0]));
+    assert!(true_delta.abs() > 0.5, "the sample's lid moves: {true_delta}");
+    assert!(da * true_delta > 0.0, "lid {:?} vs truth {:?}", pa[0], truth.parts[1].values);
+    assert!(da * db < 0.0, "with the states swapped the lid {:?} should swap, got {:?}", pa[0], pb[0]);
+}

@@ -87,6 +87,17 @@ pub struct ModelConfig {
     /// residual outputs zeroed (an identity) and trains it with the head.
     #[serde(default)]
     pub articulation_readout: bool,
+    /// Beyond the paper, with `articulation_readout`: the readout attends to
+    /// each state's image tokens on their own, and the head runs once per
+    /// state ([`crate::model::combine_state_outputs`]): state `t`'s dynamics
+    /// `S_t` come from the readout of state `t`'s views alone, every other
+    /// output is the mean over the states. A model whose tokens pool all
+    /// views at once can (and the bundled joint run did) learn one value
+    /// per state index whatever the images show; here the value of a state
+    /// is a function of that state's images by construction. Off in the
+    /// presets; `art refit --readout --per-state` adds it.
+    #[serde(default)]
+    pub readout_per_state: bool,
 }
 
 impl Default for ModelConfig {
@@ -125,6 +136,7 @@ impl ModelConfig {
             dino_features: 0,
             limit_output: false,
             articulation_readout: false,
+            readout_per_state: false,
         }
     }
 
@@ -225,6 +237,9 @@ impl ModelConfig {
                 "image_size {} is not a multiple of patch_size {}",
                 self.image_size, self.patch_size
             ));
+        }
+        if self.readout_per_state && !self.articulation_readout {
+            return Err("readout_per_state needs articulation_readout".into());
         }
         if !self.dim.is_multiple_of(self.heads) {
             return Err(format!("dim {} is not a multiple of heads {}", self.dim, self.heads));

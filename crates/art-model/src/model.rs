@@ -11,7 +11,7 @@ use crate::transformer::Block;
 use crate::ModelError;
 use burn::module::{Module, Param};
 use burn::nn::{Initializer, LayerNorm, LayerNormConfig};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 
 /// The network's outputs for one object with `P` parts, in the rest-state
 /// object frame; physical meaning as in the paper's `A_p = (B, C, D, O, S)`.
@@ -228,23 +228,47 @@ impl ArtModel {
         Ok((image, self.norm.forward(part_tokens).reshape([parts, t, cfg.dim])))
     }
 
-    /// The articulation head's input: the articulation tokens `[P, dim]` as
+    /// The articulation head's inputs: the articulation tokens `[P, dim]` as
     /// they are, or with `articulation_readout` updated by the readout block
-    /// from the image tokens `[1, N, dim]` of the same object.
-    pub fn read_out(&self, art_tokens: Tensor<2>, image: Tensor<3>) -> Tensor<2> {
-        match &self.readout {
-            None => art_tokens,
-            Some(block) => {
-                let [p, d] = art_tokens.dims();
-                block.attend(art_tokens.reshape([1, p, d]), image).reshape([p, d])
-            }
+    /// from the image tokens `[1, N, dim]` of the same object (one input);
+    /// with `readout_per_state` one input per state, each updated from that
+    /// state's image tokens alone (`token_states[i]`: the state of image
+    /// token `i`, [`image_token_states`]; a state without views keeps the
+    /// tokens as they are).
+    pub fn read_out(
+        &self,
+        art_tokens: Tensor<2>,
+        image: Tensor<3>,
+        token_states: &[usize],
+    ) -> Vec<Tensor<2>> {
+        let Some(block) = &self.readout else { return vec![art_tokens] };
+        let [p, d] = art_tokens.dims();
+        let queries = art_tokens.clone().reshape([1, p, d]);
+        if !self.config.readout_per_state {
+            return vec![block.attend(queries, image).reshape([p, d])];
         }
+        let device = art_tokens.device();
+        (0..self.config.states)
+            .map(|t| {
+                let ids: Vec<i64> = (0..token_states.len())
+                    .filter(|&i| token_states[i] == t)
+                    .map(|i| i as i64)
+                    .collect();
+                if ids.is_empty() {
+                    return art_tokens.clone();
+                }
+                let n = ids.len();
+                let ids = Tensor::<1, Int>::from_data(TensorData::new(ids, [n]), &device);
+                block.attend(queries.clone(), image.clone().select(1, ids)).reshape([p, d])
+            })
+            .collect()
     }
 
-    /// The articulation head and its remaps on its input `[P, dim]` (paper
-    /// Sec. 3.2, "Decoding part properties").
-    pub fn decode_articulation(&self, art_tokens: Tensor<2>) -> Articulation {
-        decode_articulation(&self.articulation_head, art_tokens, &self.config)
+    /// The articulation head and its remaps on its inputs (paper Sec. 3.2,
+    /// "Decoding part properties"): one `[P, dim]` input, or one per state
+    /// with `readout_per_state` ([`combine_state_outputs`]).
+    pub fn decode_articulation(&self, inputs: Vec<Tensor<2>>) -> Articulation {
+        decode_articulation_inputs(&self.articulation_head, inputs, &self.config)
     }
 
     /// One forward pass for an object with `parts` parts (the base included).
@@ -255,9 +279,47 @@ impl ArtModel {
         let plane_tokens = x.clone().narrow(1, 0, t - 1);
         let art_tokens = x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]);
         let planes = self.plane_head.forward(plane_tokens, cfg);
-        let articulation = self.decode_articulation(self.read_out(art_tokens, image));
+        let inputs = self.read_out(art_tokens, image, &image_token_states(views, cfg));
+        let articulation = self.decode_articulation(inputs);
         Ok(ModelOutput { planes, articulation })
     }
+}
+
+/// The state of each image token: the encoder makes `p²` tokens per view,
+/// in the order of the views.
+pub fn image_token_states(views: &[View], cfg: &ModelConfig) -> Vec<usize> {
+    let p2 = cfg.patches_per_side() * cfg.patches_per_side();
+    views.iter().flat_map(|v| std::iter::repeat_n(v.state, p2)).collect()
+}
+
+/// Beyond the paper (`ModelConfig::readout_per_state`): the head's raw
+/// outputs `[P, 14 + T + …]` on each state's input, one per state, as one
+/// raw output: state `t`'s dynamics column `14 + t` from state `t`'s run,
+/// every other column the mean over the runs (the box, type, axis and pivot
+/// are one per part whatever the state; each state's views are evidence for
+/// them, and averaging logits adds that evidence up).
+pub fn combine_state_outputs(raws: Vec<Tensor<2>>, t_states: usize) -> Tensor<2> {
+    let n = raws.len();
+    if n == 1 {
+        return raws.into_iter().next().expect("one output");
+    }
+    let width = raws[0].dims()[1];
+    let mean = raws.iter().cloned().reduce(|a, b| a + b).expect("outputs") / n as f64;
+    let mut cols = vec![mean.clone().narrow(1, 0, 14)];
+    cols.extend((0..t_states).map(|t| raws[t.min(n - 1)].clone().narrow(1, 14 + t, 1)));
+    cols.push(mean.narrow(1, 14 + t_states, width - 14 - t_states));
+    Tensor::cat(cols, 1)
+}
+
+/// [`decode_articulation`] on the head's inputs: one `[P, dim]` input, or
+/// one per state, combined by [`combine_state_outputs`].
+pub fn decode_articulation_inputs(
+    head: &ArticulationHead,
+    inputs: Vec<Tensor<2>>,
+    cfg: &ModelConfig,
+) -> Articulation {
+    let raws: Vec<Tensor<2>> = inputs.into_iter().map(|x| head.forward(x)).collect();
+    decode_raw(combine_state_outputs(raws, cfg.states), cfg)
 }
 
 /// `head` on articulation tokens `[P, dim]`, its raw `15 + T` outputs split
@@ -267,8 +329,12 @@ pub fn decode_articulation(
     art_tokens: Tensor<2>,
     cfg: &ModelConfig,
 ) -> Articulation {
-    let parts = art_tokens.dims()[0];
-    let raw = head.forward(art_tokens);
+    decode_raw(head.forward(art_tokens), cfg)
+}
+
+/// The head's raw outputs `[P, 15 + T (+1)]` split and remapped.
+fn decode_raw(raw: Tensor<2>, cfg: &ModelConfig) -> Articulation {
+    let parts = raw.dims()[0];
     let r = cfg.radius;
     let col = |start: usize, len: usize| raw.clone().narrow(1, start, len);
     let t_states = cfg.states;

@@ -197,3 +197,65 @@ fn save_load_gives_identical_outputs_and_bad_files_fail() {
     // Missing part count / too many parts.
     assert!(model.forward(&vs, cfg.slots + 1).is_err());
 }
+
+#[test]
+fn state_outputs_take_each_state_dynamics_from_its_own_input() {
+    use art_model::model::combine_state_outputs;
+    let dev = Device::flex();
+    // Two parts, T = 2, width 14 + 2 + 1: input t is filled with t + 1, and
+    // column j of each adds j/100.
+    let raw = |fill: f32| {
+        let v: Vec<f32> = (0..2 * 17).map(|k| fill + (k % 17) as f32 / 100.0).collect();
+        Tensor::<2>::from_data(burn::tensor::TensorData::new(v, [2, 17]), &dev)
+    };
+    let out = combine_state_outputs(vec![raw(1.0), raw(2.0)], 2);
+    let got: Vec<f32> = out.into_data().iter::<f32>().collect();
+    for row in got.chunks(17) {
+        for (j, &x) in row.iter().enumerate() {
+            let fill = match j {
+                14 => 1.0, // state 0's dynamics: from input 0
+                15 => 2.0, // state 1's dynamics: from input 1
+                _ => 1.5,  // everything else: the mean
+            };
+            assert!((x - (fill + j as f32 / 100.0)).abs() < 1e-6, "column {j}: {x}");
+        }
+    }
+}
+
+#[test]
+fn per_state_readout_reads_each_state_from_its_own_views() {
+    use art_model::model::image_token_states;
+    use art_model::transformer::Block;
+    let dev = Device::flex();
+    let cfg = ModelConfig { articulation_readout: true, readout_per_state: true, ..small_cfg() };
+    let plain =
+        ModelConfig { articulation_readout: false, readout_per_state: false, ..cfg.clone() };
+    dev.seed(3);
+    let mut model = ArtModel::new(&cfg, &dev).expect("model");
+    let vs = views(&cfg, 2);
+    // Added as an identity (zeroed residuals): the same outputs as without it.
+    let mut without = model.clone();
+    without.readout = None;
+    without.config = plain;
+    let (a, b) =
+        (model.forward(&vs, 3).expect("forward"), without.forward(&vs, 3).expect("forward"));
+    assert!(max_abs_diff(a.articulation.dynamics, b.articulation.dynamics) < 1e-6);
+    assert!(max_abs_diff(a.articulation.motion_logits, b.articulation.motion_logits) < 1e-6);
+    // A trained (here random) readout: state t's input depends on state t's
+    // image tokens only.
+    model.readout = Some(Block::new(&cfg, BlockKind::Cross, &dev));
+    let states = image_token_states(&vs, &cfg);
+    let n = states.len();
+    let art = Tensor::<2>::random([3, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
+    let image = Tensor::<3>::random([1, n, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
+    let mask: Vec<f32> = states.iter().map(|&t| if t == 1 { 1.0 } else { 0.0 }).collect();
+    let mask =
+        Tensor::<1>::from_data(burn::tensor::TensorData::new(mask, [n]), &dev).reshape([1, n, 1]);
+    let noise = Tensor::<3>::random([1, n, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
+    let changed = image.clone() + noise * mask; // state 1's tokens only
+    let before = model.read_out(art.clone(), image, &states);
+    let after = model.read_out(art, changed, &states);
+    assert_eq!(before.len(), 2);
+    assert!(max_abs_diff(before[0].clone(), after[0].clone()) < 1e-6, "state 0 moved");
+    assert!(max_abs_diff(before[1].clone(), after[1].clone()) > 1e-3, "state 1 did not");
+}

@@ -32,6 +32,13 @@
 //! projections are kept as copied, so that every object's keys and values
 //! are computed once ([`KeysValues`]).
 //!
+//! With `per_state` as well (`ModelConfig::readout_per_state`), the readout
+//! attends to each state's image tokens on their own and the head runs once
+//! per state: a state's dynamics are read from that state's views alone
+//! (the joint run's tokens gave the same values whichever state the images
+//! showed). It starts as the same identity; keys and values are the same
+//! cache, split by the state of their views.
+//!
 //! Held out: every `holdout_every`-th object (by sorted object name, a
 //! sample folder's name without its `_sN` sequence suffix, so that no
 //! sequence of a held-out object is trained on) scores each epoch; the
@@ -49,8 +56,9 @@
 use crate::data::{load_inputs, sample_dirs, Targets};
 use crate::losses::{articulation_losses, binary_cross_entropy, LossWeights};
 use crate::train::TrainError;
+use art_core::formats::capture::Capture;
 use art_model::heads::ArticulationHead;
-use art_model::model::decode_articulation;
+use art_model::model::decode_articulation_inputs;
 use art_model::transformer::Block;
 use art_model::{ArtModel, ModelConfig};
 use burn::module::{Module, Param};
@@ -91,6 +99,11 @@ pub struct RefitConfig {
     /// Weights that have one keep it (and it is trained again).
     #[serde(default)]
     pub readout: bool,
+    /// With the readout: one readout per state, on that state's image
+    /// tokens alone (`ModelConfig::readout_per_state`). Implies `readout`;
+    /// weights that have it keep it.
+    #[serde(default)]
+    pub per_state: bool,
 }
 
 impl Default for RefitConfig {
@@ -105,6 +118,7 @@ impl Default for RefitConfig {
             weights: LossWeights { bbox: 4.0, giou: 1.0, motion: 1.0, ..LossWeights::default() },
             seed: 0,
             readout: false,
+            per_state: false,
         }
     }
 }
@@ -314,20 +328,33 @@ struct Reader {
     readout: Option<Block>,
 }
 
-/// The head's input for rows `idx` of `rows`: the cached tokens themselves,
-/// or with the readout the tokens updated from their objects' image tokens.
-/// The rows of one object query one context together, padded to the largest
-/// count of rows per object in `idx` (a query row attends to the image
-/// tokens only, so the padding changes nothing and is dropped after).
+/// The readout with its cached keys and values, and the image tokens each
+/// of its inputs attends to: all of them (`groups` empty), or with
+/// `readout_per_state` one group per state (indices into every context,
+/// which all have the same views in the same order).
+struct Readout<'a> {
+    block: &'a Block,
+    kv: &'a KeysValues,
+    groups: &'a [Vec<i64>],
+}
+
+/// The head's inputs for rows `idx` of `rows`: the cached tokens
+/// themselves, or with the readout the tokens updated from their objects'
+/// image tokens (one input, or one per state group). The rows of one object
+/// query one context together, padded to the largest count of rows per
+/// object in `idx` (a query row attends to the image tokens only, so the
+/// padding changes nothing and is dropped after).
 fn head_inputs(
-    readout: Option<(&Block, &KeysValues)>,
+    readout: Option<&Readout>,
     rows: &TokenRows,
     idx: &[usize],
     device: &Device,
-) -> Tensor<2> {
+) -> Vec<Tensor<2>> {
     let TokenRows { dim, tokens, context } = rows;
     let dim = *dim;
-    let Some((block, kv)) = readout else { return gather_rows(tokens, dim, idx, device) };
+    let Some(Readout { block, kv, groups }) = readout else {
+        return vec![gather_rows(tokens, dim, idx, device)];
+    };
     let mut objects: Vec<usize> = vec![];
     let mut counts: Vec<usize> = vec![];
     let mut slot_of: Vec<(usize, usize)> = Vec::with_capacity(idx.len());
@@ -349,9 +376,27 @@ fn head_inputs(
     let queries =
         Tensor::<3>::from_data(TensorData::new(queries, [objects.len(), width, dim]), device);
     let (keys, values) = (kv.keys.gather(&objects, device), kv.values.gather(&objects, device));
-    let out = block.attend_projected(queries, keys, values).reshape([objects.len() * width, dim]);
     let flat: Vec<i64> = slot_of.iter().map(|&(g, k)| (g * width + k) as i64).collect();
-    out.select(0, Tensor::<1, Int>::from_data(TensorData::new(flat, [idx.len()]), device))
+    let rows_of = Tensor::<1, Int>::from_data(TensorData::new(flat, [idx.len()]), device);
+    let attend = |keys: Tensor<3>, values: Tensor<3>| {
+        let out = block.attend_projected(queries.clone(), keys, values);
+        out.reshape([objects.len() * width, dim]).select(0, rows_of.clone())
+    };
+    if groups.is_empty() {
+        return vec![attend(keys, values)];
+    }
+    groups
+        .iter()
+        .map(|g| {
+            if g.is_empty() {
+                // No views of this state: its input is the token itself (as
+                // in `ArtModel::read_out`).
+                return gather_rows(tokens, dim, idx, device);
+            }
+            let ids = Tensor::<1, Int>::from_data(TensorData::new(g.clone(), [g.len()]), device);
+            attend(keys.clone().select(1, ids.clone()), values.clone().select(1, ids))
+        })
+        .collect()
 }
 
 /// Rows `idx` of a row-major `[n, dim]` token buffer as a `[idx.len(), dim]` tensor.
@@ -548,6 +593,41 @@ fn holdout_mask(dirs: &[PathBuf], every: usize) -> Vec<bool> {
     dirs.iter().map(|d| held.contains(&object_name(d))).collect()
 }
 
+/// The image-token indices of each state (`readout_per_state`), the same
+/// for every cached context: the readout's cache keeps one block of image
+/// tokens per network run, in the order of the sample's views, so every
+/// sample must show the same states in the same view order (as `art
+/// generate` writes them); a sample that does not is named in the error.
+fn state_groups(dirs: &[PathBuf], cfg: &ModelConfig) -> Result<Vec<Vec<i64>>, TrainError> {
+    let mut layout: Option<(Vec<usize>, &Path)> = None;
+    for dir in dirs {
+        let cap = Capture::read(dir)?;
+        let states: Vec<usize> = cap.frames.iter().map(|f| f.state).collect();
+        match &layout {
+            None => layout = Some((states, dir)),
+            Some((first, first_dir)) if *first != states => {
+                return Err(TrainError::Invalid(format!(
+                    "refit --per-state: {} has views of states {states:?}, {} of {first:?}; \
+                     every sample needs the same states in the same view order",
+                    dir.join("transforms.json").display(),
+                    first_dir.join("transforms.json").display(),
+                )))
+            }
+            Some(_) => {}
+        }
+    }
+    let views = layout.map(|l| l.0).unwrap_or_default();
+    let token_states: Vec<usize> = views
+        .iter()
+        .flat_map(|&t| std::iter::repeat_n(t, cfg.patches_per_side() * cfg.patches_per_side()))
+        .collect();
+    Ok((0..cfg.states)
+        .map(|t| {
+            (0..token_states.len()).filter(|&i| token_states[i] == t).map(|i| i as i64).collect()
+        })
+        .collect())
+}
+
 fn tensor_values(t: Tensor<2>) -> Vec<f32> {
     t.into_data().iter::<f32>().collect()
 }
@@ -560,19 +640,22 @@ fn head_losses(
     weights: &LossWeights,
     (rows, idx): (&Rows, &[usize]),
     (erows, eidx): (&ExistenceRows, &[usize]),
-    kv: Option<&KeysValues>,
+    kv: Option<(&KeysValues, &[Vec<i64>])>,
     device: &Device,
 ) -> (Tensor<1>, HeadLosses) {
-    let readout = reader.readout.as_ref().zip(kv);
+    let readout =
+        reader.readout.as_ref().zip(kv).map(|(block, (kv, groups))| Readout { block, kv, groups });
+    let readout = readout.as_ref();
+    let decode = |x| decode_articulation_inputs(&reader.head, x, cfg);
     let x = head_inputs(readout, &rows.tokens, idx, device);
     let targets = rows.targets(idx);
-    let a = articulation_losses(&decode_articulation(&reader.head, x, cfg), &targets, true, device);
+    let a = articulation_losses(&decode(x), &targets, true, device);
     let e = if eidx.is_empty() {
         Tensor::<1>::zeros([1], device)
     } else {
         let x = head_inputs(readout, &erows.tokens, eidx, device);
         let y: Vec<f32> = eidx.iter().map(|&i| erows.target[i]).collect();
-        binary_cross_entropy(decode_articulation(&reader.head, x, cfg).existence, &y, device)
+        binary_cross_entropy(decode(x).existence, &y, device)
     };
     let total = a.weighted(weights) + e.clone() * weights.existence;
     let s = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
@@ -670,7 +753,12 @@ pub fn refit_articulation_head(
         )));
     }
     // Weights with a readout keep it.
-    let cfg = &RefitConfig { readout: cfg.readout || mcfg.articulation_readout, ..cfg.clone() };
+    let per_state = cfg.per_state || mcfg.readout_per_state;
+    let cfg = &RefitConfig {
+        readout: cfg.readout || per_state || mcfg.articulation_readout,
+        per_state,
+        ..cfg.clone()
+    };
     // 1. The tokens: from the cache file when it is of this network, data
     // and split, else computed (and written there).
     let fingerprint = fingerprint(weights, &dirs, cfg)?;
@@ -712,7 +800,9 @@ pub fn refit_articulation_head(
         model.config.limit_output = true;
     }
     model.config.articulation_readout = cfg.readout;
+    model.config.readout_per_state = cfg.per_state;
     let mcfg = model.config.clone();
+    let groups = if cfg.per_state { state_groups(&dirs, &mcfg)? } else { vec![] };
     let readout = match (&model.readout, model.blocks.last()) {
         (Some(block), _) => Some(block.clone()),
         (None, Some(last)) if cfg.readout => Some(Block::readout_from(last)),
@@ -736,7 +826,7 @@ pub fn refit_articulation_head(
             &cfg.weights,
             (&holdout, &all_holdout),
             (&holdout_e, &all_holdout_e),
-            kv.as_ref(),
+            kv.as_ref().map(|kv| (kv, groups.as_slice())),
             &ad,
         )
         .1
@@ -771,7 +861,7 @@ pub fn refit_articulation_head(
                 &cfg.weights,
                 (&train, idx),
                 (&train_e, &e_idx),
-                kv.as_ref(),
+                kv.as_ref().map(|kv| (kv, groups.as_slice())),
                 &ad,
             );
             if !parts.total.is_finite() {

@@ -735,6 +735,13 @@ impl Trainer {
         progress: &mut dyn FnMut(&StepMetrics),
     ) -> Result<(), TrainError> {
         let end = stop.min(self.cfg.steps);
+        // A run folder seeded from committed training state (parameters
+        // with ids, optimizer, step: `weights/tiny/resume`) has no exported
+        // weights yet; export them, so that `RUN/checkpoint` is a weights
+        // folder (`art refit --weights`) even when no step is left to run.
+        if !self.run.join("checkpoint").join("model.safetensors").is_file() {
+            self.save_checkpoint()?;
+        }
         let log_path = self.run.join("metrics.jsonl");
         let mut log = std::fs::OpenOptions::new()
             .create(true)

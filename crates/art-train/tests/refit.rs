@@ -1,4 +1,5 @@
-//! The articulation-head refit (with and without the readout block): it
+//! The articulation-head refit (without the readout block, with it, and
+//! with one readout per state): it
 //! learns on the cached tokens, leaves every other weight as it was, writes
 //! a loadable weights folder, and is deterministic, from the network or from
 //! its token cache.
@@ -55,21 +56,32 @@ fn read_lines(path: &Path) -> Vec<RefitEpoch> {
 
 #[test]
 fn the_refit_learns_the_head_only_and_is_deterministic() {
-    refit_learns_and_is_deterministic(false);
+    refit_learns_and_is_deterministic(false, false);
 }
 
 #[test]
 fn the_refit_with_a_readout_learns_and_is_deterministic() {
-    refit_learns_and_is_deterministic(true);
+    refit_learns_and_is_deterministic(true, false);
 }
 
-fn refit_learns_and_is_deterministic(readout: bool) {
+#[test]
+fn the_refit_with_a_readout_per_state_learns_and_is_deterministic() {
+    refit_learns_and_is_deterministic(true, true);
+}
+
+fn refit_learns_and_is_deterministic(readout: bool, per_state: bool) {
     let root = tempfile::tempdir().expect("tmp");
     let data = root.path().join("data");
     dataset(&data);
     let source = weights(&data, &root.path().join("run"));
-    let cfg =
-        RefitConfig { epochs: 25, batch: 8, holdout_every: 3, readout, ..RefitConfig::default() };
+    let cfg = RefitConfig {
+        epochs: 25,
+        batch: 8,
+        holdout_every: 3,
+        readout,
+        per_state,
+        ..RefitConfig::default()
+    };
     let device = Device::flex();
     let out = root.path().join("refit");
     let tokens = root.path().join("tokens.json");
@@ -107,6 +119,7 @@ fn refit_learns_and_is_deterministic(readout: bool) {
     );
     assert_eq!(after.config.articulation_readout, readout);
     assert_eq!(after.readout.is_some(), readout);
+    assert_eq!(after.config.readout_per_state, per_state);
     for name in ["decoder.safetensors", "decoder.json", "refit.json", "refit.png"] {
         assert!(out.join(name).is_file(), "{name}");
     }

@@ -75,9 +75,12 @@ fn overfitting_one_object_raises_psnr_and_lowers_articulation_error() {
 }
 
 fn parameters(t: &Trainer) -> Vec<f32> {
+    float_values(&t.net)
+}
+
+/// Every float parameter of a module, in module order.
+fn float_values<M: burn::module::Module>(m: &M) -> Vec<f32> {
     let mut out = vec![];
-    let record = t.net.clone();
-    // Every float parameter, in module order.
     struct Collect<'a>(&'a mut Vec<f32>);
     impl burn::module::ModuleVisitor for Collect<'_> {
         fn visit_float<const D: usize>(
@@ -87,7 +90,7 @@ fn parameters(t: &Trainer) -> Vec<f32> {
             self.0.extend(param.val().into_data().iter::<f32>());
         }
     }
-    record.visit(&mut Collect(&mut out));
+    m.visit(&mut Collect(&mut out));
     out
 }
 
@@ -111,6 +114,30 @@ fn a_resumed_run_reaches_the_same_parameters() {
     a.run_until(3, &mut |_| {}).expect("first session"); // checkpoints at 3
     assert_eq!(a.step, 3);
     drop(a); // as if the session ended here
+
+    // A run folder seeded with the committed state only (no exported
+    // weights, as `scripts/train-default.sh` seeds it from
+    // `weights/tiny/resume`) exports them even with no step left to run.
+    let seeded = root.path().join("seeded").join("checkpoint");
+    std::fs::create_dir_all(&seeded).expect("mkdir");
+    let saved = split_dir.join("checkpoint");
+    for e in std::fs::read_dir(&saved).expect("checkpoint") {
+        let name = e.expect("entry").file_name();
+        if name != "model.safetensors" {
+            std::fs::copy(saved.join(&name), seeded.join(&name)).expect("copy");
+        }
+    }
+    let seeded_run = root.path().join("seeded");
+    let mut c = Trainer::new(first.clone(), &data, &seeded_run, true, None, dev()).expect("seeded");
+    c.run_until(3, &mut |_| {}).expect("no steps");
+    assert_eq!(c.step, 3);
+    let read = |p: &std::path::Path| {
+        let model =
+            art_model::checkpoint::load(&p.join("model.safetensors"), None, &Device::flex());
+        float_values(&model.expect("exported weights"))
+    };
+    assert_eq!(read(&seeded), read(&saved), "the exported weights of step 3");
+
     let mut b = Trainer::new(first, &data, &split_dir, true, None, dev()).expect("resume");
     assert_eq!(b.step, 3);
     b.run(&mut |_| {}).expect("run");
