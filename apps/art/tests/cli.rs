@@ -489,5 +489,10 @@ fn the_bundled_weights_read_each_state_from_its_own_images() {
     let (da, db) = (delta(&pa[0]), delta(&pb[0]));
     assert!(true_delta.abs() > 0.5, "the sample's lid moves: {true_delta}");
     assert!(da * true_delta > 0.0, "lid {:?} vs truth {:?}", pa[0], truth.parts[1].values);
-    assert!(da * db < 0.0, "with the states swapped the lid {:?} should swap, got {:?}", pa[0], pb[0]);
+    assert!(
+        da * db < 0.0,
+        "with the states swapped the lid {:?} should swap, got {:?}",
+        pa[0],
+        pb[0]
+    );
 }

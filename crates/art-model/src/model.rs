@@ -232,14 +232,14 @@ impl ArtModel {
     /// they are, or with `articulation_readout` updated by the readout block
     /// from the image tokens `[1, N, dim]` of the same object (one input);
     /// with `readout_per_state` one input per state, each updated from that
-    /// state's image tokens alone (`token_states[i]`: the state of image
-    /// token `i`, [`image_token_states`]; a state without views keeps the
-    /// tokens as they are).
+    /// state's image tokens alone (`groups[t]`: the indices of state `t`'s
+    /// image tokens, [`state_token_groups`]; a state without views keeps
+    /// the tokens as they are).
     pub fn read_out(
         &self,
         art_tokens: Tensor<2>,
         image: Tensor<3>,
-        token_states: &[usize],
+        groups: &[Vec<i64>],
     ) -> Vec<Tensor<2>> {
         let Some(block) = &self.readout else { return vec![art_tokens] };
         let [p, d] = art_tokens.dims();
@@ -248,17 +248,14 @@ impl ArtModel {
             return vec![block.attend(queries, image).reshape([p, d])];
         }
         let device = art_tokens.device();
-        (0..self.config.states)
-            .map(|t| {
-                let ids: Vec<i64> = (0..token_states.len())
-                    .filter(|&i| token_states[i] == t)
-                    .map(|i| i as i64)
-                    .collect();
+        groups
+            .iter()
+            .map(|ids| {
                 if ids.is_empty() {
                     return art_tokens.clone();
                 }
-                let n = ids.len();
-                let ids = Tensor::<1, Int>::from_data(TensorData::new(ids, [n]), &device);
+                let ids =
+                    Tensor::<1, Int>::from_data(TensorData::new(ids.clone(), [ids.len()]), &device);
                 block.attend(queries.clone(), image.clone().select(1, ids)).reshape([p, d])
             })
             .collect()
@@ -279,17 +276,25 @@ impl ArtModel {
         let plane_tokens = x.clone().narrow(1, 0, t - 1);
         let art_tokens = x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]);
         let planes = self.plane_head.forward(plane_tokens, cfg);
-        let inputs = self.read_out(art_tokens, image, &image_token_states(views, cfg));
+        let view_states: Vec<usize> = views.iter().map(|v| v.state).collect();
+        let inputs = self.read_out(art_tokens, image, &state_token_groups(&view_states, cfg));
         let articulation = self.decode_articulation(inputs);
         Ok(ModelOutput { planes, articulation })
     }
 }
 
-/// The state of each image token: the encoder makes `p²` tokens per view,
-/// in the order of the views.
-pub fn image_token_states(views: &[View], cfg: &ModelConfig) -> Vec<usize> {
+/// The indices of each state's image tokens, one list per state
+/// `0..cfg.states` (empty for a state without views): the encoder makes
+/// `p²` tokens per view, in the order of the views, whose states are
+/// `view_states`.
+pub fn state_token_groups(view_states: &[usize], cfg: &ModelConfig) -> Vec<Vec<i64>> {
     let p2 = cfg.patches_per_side() * cfg.patches_per_side();
-    views.iter().flat_map(|v| std::iter::repeat_n(v.state, p2)).collect()
+    (0..cfg.states)
+        .map(|t| {
+            let views = view_states.iter().enumerate().filter(|&(_, &s)| s == t);
+            views.flat_map(|(v, _)| (v * p2..(v + 1) * p2).map(|i| i as i64)).collect()
+        })
+        .collect()
 }
 
 /// Beyond the paper (`ModelConfig::readout_per_state`): the head's raw

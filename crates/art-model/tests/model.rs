@@ -224,7 +224,7 @@ fn state_outputs_take_each_state_dynamics_from_its_own_input() {
 
 #[test]
 fn per_state_readout_reads_each_state_from_its_own_views() {
-    use art_model::model::image_token_states;
+    use art_model::model::state_token_groups;
     use art_model::transformer::Block;
     let dev = Device::flex();
     let cfg = ModelConfig { articulation_readout: true, readout_per_state: true, ..small_cfg() };
@@ -244,8 +244,14 @@ fn per_state_readout_reads_each_state_from_its_own_views() {
     // A trained (here random) readout: state t's input depends on state t's
     // image tokens only.
     model.readout = Some(Block::new(&cfg, BlockKind::Cross, &dev));
-    let states = image_token_states(&vs, &cfg);
-    let n = states.len();
+    let view_states: Vec<usize> = vs.iter().map(|v| v.state).collect();
+    let groups = state_token_groups(&view_states, &cfg);
+    let p2 = cfg.patches_per_side() * cfg.patches_per_side();
+    let n = vs.len() * p2;
+    assert_eq!(groups.len(), 2);
+    assert_eq!(groups[0].len() + groups[1].len(), n, "every image token in one group");
+    let states: Vec<usize> = (0..n).map(|i| view_states[i / p2]).collect();
+    assert!(groups.iter().enumerate().all(|(t, g)| g.iter().all(|&i| states[i as usize] == t)));
     let art = Tensor::<2>::random([3, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
     let image = Tensor::<3>::random([1, n, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
     let mask: Vec<f32> = states.iter().map(|&t| if t == 1 { 1.0 } else { 0.0 }).collect();
@@ -253,8 +259,8 @@ fn per_state_readout_reads_each_state_from_its_own_views() {
         Tensor::<1>::from_data(burn::tensor::TensorData::new(mask, [n]), &dev).reshape([1, n, 1]);
     let noise = Tensor::<3>::random([1, n, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
     let changed = image.clone() + noise * mask; // state 1's tokens only
-    let before = model.read_out(art.clone(), image, &states);
-    let after = model.read_out(art, changed, &states);
+    let before = model.read_out(art.clone(), image, &groups);
+    let after = model.read_out(art, changed, &groups);
     assert_eq!(before.len(), 2);
     assert!(max_abs_diff(before[0].clone(), after[0].clone()) < 1e-6, "state 0 moved");
     assert!(max_abs_diff(before[1].clone(), after[1].clone()) > 1e-3, "state 1 did not");

@@ -58,7 +58,7 @@ use crate::losses::{articulation_losses, binary_cross_entropy, LossWeights};
 use crate::train::TrainError;
 use art_core::formats::capture::Capture;
 use art_model::heads::ArticulationHead;
-use art_model::model::decode_articulation_inputs;
+use art_model::model::{decode_articulation_inputs, state_token_groups};
 use art_model::transformer::Block;
 use art_model::{ArtModel, ModelConfig};
 use burn::module::{Module, Param};
@@ -616,16 +616,7 @@ fn state_groups(dirs: &[PathBuf], cfg: &ModelConfig) -> Result<Vec<Vec<i64>>, Tr
             Some(_) => {}
         }
     }
-    let views = layout.map(|l| l.0).unwrap_or_default();
-    let token_states: Vec<usize> = views
-        .iter()
-        .flat_map(|&t| std::iter::repeat_n(t, cfg.patches_per_side() * cfg.patches_per_side()))
-        .collect();
-    Ok((0..cfg.states)
-        .map(|t| {
-            (0..token_states.len()).filter(|&i| token_states[i] == t).map(|i| i as i64).collect()
-        })
-        .collect())
+    Ok(state_token_groups(&layout.map(|l| l.0).unwrap_or_default(), cfg))
 }
 
 fn tensor_values(t: Tensor<2>) -> Vec<f32> {
