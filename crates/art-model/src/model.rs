@@ -265,7 +265,7 @@ impl ArtModel {
     /// "Decoding part properties"): one `[P, dim]` input, or one per state
     /// with `readout_per_state` ([`combine_state_outputs`]).
     pub fn decode_articulation(&self, inputs: Vec<Tensor<2>>) -> Articulation {
-        decode_articulation_inputs(&self.articulation_head, inputs, &self.config)
+        decode_articulation(&self.articulation_head, inputs, &self.config)
     }
 
     /// One forward pass for an object with `parts` parts (the base included).
@@ -302,43 +302,33 @@ pub fn state_token_groups(view_states: &[usize], cfg: &ModelConfig) -> Vec<Vec<i
 /// raw output: state `t`'s dynamics column `14 + t` from state `t`'s run,
 /// every other column the mean over the runs (the box, type, axis and pivot
 /// are one per part whatever the state; each state's views are evidence for
-/// them, and averaging logits adds that evidence up).
+/// them, and averaging logits adds that evidence up). One output is
+/// returned as it is; otherwise there is one per state.
 pub fn combine_state_outputs(raws: Vec<Tensor<2>>, t_states: usize) -> Tensor<2> {
     let n = raws.len();
     if n == 1 {
         return raws.into_iter().next().expect("one output");
     }
+    assert_eq!(n, t_states, "one head output per state");
     let width = raws[0].dims()[1];
     let mean = raws.iter().cloned().reduce(|a, b| a + b).expect("outputs") / n as f64;
     let mut cols = vec![mean.clone().narrow(1, 0, 14)];
-    cols.extend((0..t_states).map(|t| raws[t.min(n - 1)].clone().narrow(1, 14 + t, 1)));
+    cols.extend((0..t_states).map(|t| raws[t].clone().narrow(1, 14 + t, 1)));
     cols.push(mean.narrow(1, 14 + t_states, width - 14 - t_states));
     Tensor::cat(cols, 1)
 }
 
-/// [`decode_articulation`] on the head's inputs: one `[P, dim]` input, or
-/// one per state, combined by [`combine_state_outputs`].
-pub fn decode_articulation_inputs(
+/// The articulation head and its remaps (those of [`crate::heads`]) on its
+/// inputs: one `[P, dim]` input, or one per state, combined by
+/// [`combine_state_outputs`]; the raw `[P, 15 + T (+1)]` outputs split and
+/// remapped.
+pub fn decode_articulation(
     head: &ArticulationHead,
     inputs: Vec<Tensor<2>>,
     cfg: &ModelConfig,
 ) -> Articulation {
     let raws: Vec<Tensor<2>> = inputs.into_iter().map(|x| head.forward(x)).collect();
-    decode_raw(combine_state_outputs(raws, cfg.states), cfg)
-}
-
-/// `head` on articulation tokens `[P, dim]`, its raw `15 + T` outputs split
-/// and remapped (the remaps of [`crate::heads`]).
-pub fn decode_articulation(
-    head: &ArticulationHead,
-    art_tokens: Tensor<2>,
-    cfg: &ModelConfig,
-) -> Articulation {
-    decode_raw(head.forward(art_tokens), cfg)
-}
-
-/// The head's raw outputs `[P, 15 + T (+1)]` split and remapped.
-fn decode_raw(raw: Tensor<2>, cfg: &ModelConfig) -> Articulation {
+    let raw = combine_state_outputs(raws, cfg.states);
     let parts = raw.dims()[0];
     let r = cfg.radius;
     let col = |start: usize, len: usize| raw.clone().narrow(1, start, len);

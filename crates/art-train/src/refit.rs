@@ -58,7 +58,7 @@ use crate::losses::{articulation_losses, binary_cross_entropy, LossWeights};
 use crate::train::TrainError;
 use art_core::formats::capture::Capture;
 use art_model::heads::ArticulationHead;
-use art_model::model::{decode_articulation_inputs, state_token_groups};
+use art_model::model::{decode_articulation, state_token_groups};
 use art_model::transformer::Block;
 use art_model::{ArtModel, ModelConfig};
 use burn::module::{Module, Param};
@@ -637,7 +637,7 @@ fn head_losses(
     let readout =
         reader.readout.as_ref().zip(kv).map(|(block, (kv, groups))| Readout { block, kv, groups });
     let readout = readout.as_ref();
-    let decode = |x| decode_articulation_inputs(&reader.head, x, cfg);
+    let decode = |x| decode_articulation(&reader.head, x, cfg);
     let x = head_inputs(readout, &rows.tokens, idx, device);
     let targets = rows.targets(idx);
     let a = articulation_losses(&decode(x), &targets, true, device);

@@ -79,7 +79,7 @@ fn parameters(t: &Trainer) -> Vec<f32> {
 }
 
 /// Every float parameter of a module, in module order.
-fn float_values<M: burn::module::Module>(m: &M) -> Vec<f32> {
+fn float_values<M: Module>(m: &M) -> Vec<f32> {
     let mut out = vec![];
     struct Collect<'a>(&'a mut Vec<f32>);
     impl burn::module::ModuleVisitor for Collect<'_> {
