@@ -23,6 +23,11 @@ mkdir -p "$work"
 # stage are compared, so that the test split only reports.
 "$art" generate --category all --count 15 --split val --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-val"
+# A larger validation set, 50 more objects per category from the validation
+# seed range (15-64): the 105-sample splits decide motion-type accuracy by a
+# few storage parts, so variants are also compared here.
+"$art" generate --category all --count 50 --seed 15 --split val --views 4 --novel 4 \
+  --res 64 --sup-res 64 -o "$work/data-val-large"
 resume() { if [ -f "$1/checkpoint/state.json" ]; then echo --resume; fi; }
 # Across sessions: the committed state of the articulated run
 # (weights/tiny/resume: parameters with their ids, optimizer, step and RNG,
