@@ -28,6 +28,11 @@ pub enum BlockKind {
     SelfAttention,
 }
 
+/// The articulation head's first dynamics column (`S_0`): the 14 outputs
+/// before it are one per part, whatever the state (centre 3, size 3, motion
+/// logits 2, axis 3, pivot 3); `S_t` is column `DYNAMICS_COLUMN + t`.
+pub const DYNAMICS_COLUMN: usize = 14;
+
 /// Every size of the network. Defaults are the `tiny` preset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelConfig {
@@ -206,7 +211,7 @@ impl ModelConfig {
     /// (beyond the paper, for `--parts auto`), and with `limit_output` one
     /// upper-limit output (beyond the paper).
     pub fn articulation_outputs(&self) -> usize {
-        14 + self.states + 1 + usize::from(self.limit_output)
+        DYNAMICS_COLUMN + self.states + 1 + usize::from(self.limit_output)
     }
 
     /// The kind of block `i`.

@@ -1,7 +1,7 @@
 //! The whole network: image tokens and learnable part slots through the
 //! transformer into the two heads (paper Sec. 3.2, Fig. 2).
 
-use crate::config::ModelConfig;
+use crate::config::{ModelConfig, DYNAMICS_COLUMN};
 use crate::heads::{
     remap_axis, remap_center, remap_dynamics, remap_limit, remap_pivot, remap_size,
     ArticulationHead, PlaneHead,
@@ -299,7 +299,7 @@ pub fn state_token_groups(view_states: &[usize], cfg: &ModelConfig) -> Vec<Vec<i
 
 /// Beyond the paper (`ModelConfig::readout_per_state`): the head's raw
 /// outputs `[P, 14 + T + …]` on each state's input, one per state, as one
-/// raw output: state `t`'s dynamics column `14 + t` from state `t`'s run,
+/// raw output: state `t`'s dynamics column (`DYNAMICS_COLUMN + t`) from state `t`'s run,
 /// every other column the mean over the runs (the box, type, axis and pivot
 /// are one per part whatever the state; each state's views are evidence for
 /// them, and averaging logits adds that evidence up). One output is
@@ -312,9 +312,10 @@ pub fn combine_state_outputs(raws: Vec<Tensor<2>>, t_states: usize) -> Tensor<2>
     assert_eq!(n, t_states, "one head output per state");
     let width = raws[0].dims()[1];
     let mean = raws.iter().cloned().reduce(|a, b| a + b).expect("outputs") / n as f64;
-    let mut cols = vec![mean.clone().narrow(1, 0, 14)];
-    cols.extend((0..t_states).map(|t| raws[t].clone().narrow(1, 14 + t, 1)));
-    cols.push(mean.narrow(1, 14 + t_states, width - 14 - t_states));
+    let s0 = DYNAMICS_COLUMN;
+    let mut cols = vec![mean.clone().narrow(1, 0, s0)];
+    cols.extend((0..t_states).map(|t| raws[t].clone().narrow(1, s0 + t, 1)));
+    cols.push(mean.narrow(1, s0 + t_states, width - s0 - t_states));
     Tensor::cat(cols, 1)
 }
 
@@ -339,8 +340,8 @@ pub fn decode_articulation(
         motion_logits: col(6, 2),
         axis: remap_axis(col(8, 3)),
         pivot: remap_pivot(col(11, 3), r),
-        dynamics: remap_dynamics(col(14, t_states)),
-        existence: col(14 + t_states, 1).reshape([parts]),
-        limit: cfg.limit_output.then(|| remap_limit(col(15 + t_states, 1))),
+        dynamics: remap_dynamics(col(DYNAMICS_COLUMN, t_states)),
+        existence: col(DYNAMICS_COLUMN + t_states, 1).reshape([parts]),
+        limit: cfg.limit_output.then(|| remap_limit(col(DYNAMICS_COLUMN + t_states + 1, 1))),
     }
 }
