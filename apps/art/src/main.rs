@@ -244,11 +244,6 @@ struct RefitArgs {
     /// (`readout_per_state` in model.json; implies `--readout`).
     #[arg(long)]
     per_state: bool,
-    /// Train each movable slot on the true part nearest its predicted box
-    /// centre (Hungarian, re-matched every epoch, as the part metrics pair
-    /// parts) instead of the part of the same index. Needs the readout.
-    #[arg(long)]
-    match_parts: bool,
     /// Keep the cached tokens in this file (JSON), to refit the same weights
     /// on the same data again without running the network (recomputed when
     /// the file is of other weights or data).
@@ -497,7 +492,6 @@ fn refit(a: RefitArgs) -> Result<()> {
         seed: a.seed,
         readout: a.readout,
         per_state: a.per_state,
-        match_parts: a.match_parts,
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
