@@ -298,7 +298,7 @@ pub fn state_token_groups(view_states: &[usize], cfg: &ModelConfig) -> Vec<Vec<i
 }
 
 /// Beyond the paper (`ModelConfig::readout_per_state`): the head's raw
-/// outputs `[P, 14 + T + …]` on each state's input, one per state, as one
+/// outputs `[P, DYNAMICS_COLUMN + T + …]` on each state's input, one per state, as one
 /// raw output: state `t`'s dynamics column (`DYNAMICS_COLUMN + t`) from state `t`'s run,
 /// every other column the mean over the runs (the box, type, axis and pivot
 /// are one per part whatever the state; each state's views are evidence for
@@ -321,7 +321,7 @@ pub fn combine_state_outputs(raws: Vec<Tensor<2>>, t_states: usize) -> Tensor<2>
 
 /// The articulation head and its remaps (those of [`crate::heads`]) on its
 /// inputs: one `[P, dim]` input, or one per state, combined by
-/// [`combine_state_outputs`]; the raw `[P, 15 + T (+1)]` outputs split and
+/// [`combine_state_outputs`]; the raw `[P, DYNAMICS_COLUMN + T + 1 (+1)]` outputs split and
 /// remapped.
 pub fn decode_articulation(
     head: &ArticulationHead,

@@ -810,6 +810,7 @@ pub fn refit_articulation_head(
         .init();
     let all_holdout: Vec<usize> = (0..holdout.len()).collect();
     let all_holdout_e: Vec<usize> = (0..holdout_e.target.len()).collect();
+    let kv_groups = kv.as_ref().map(|kv| (kv, groups.as_slice()));
     let score = |r: &Reader| {
         head_losses(
             r,
@@ -817,7 +818,7 @@ pub fn refit_articulation_head(
             &cfg.weights,
             (&holdout, &all_holdout),
             (&holdout_e, &all_holdout_e),
-            kv.as_ref().map(|kv| (kv, groups.as_slice())),
+            kv_groups,
             &ad,
         )
         .1
@@ -852,7 +853,7 @@ pub fn refit_articulation_head(
                 &cfg.weights,
                 (&train, idx),
                 (&train_e, &e_idx),
-                kv.as_ref().map(|kv| (kv, groups.as_slice())),
+                kv_groups,
                 &ad,
             );
             if !parts.total.is_finite() {
