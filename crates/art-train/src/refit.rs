@@ -450,9 +450,18 @@ struct SampleTokens {
     targets: Targets,
     /// The final image tokens (with the readout).
     image: Option<Vec<f32>>,
-    /// All-slot tokens of the non-base slots, their existence targets and
-    /// that run's image tokens (with the readout).
-    existence: Option<(Vec<f32>, Vec<f32>, Option<Vec<f32>>)>,
+    /// The all-slot run, for every `existence_every`-th sample.
+    existence: Option<AllSlotRun>,
+}
+
+/// A sample's run with all slots, which trains the existence logit.
+struct AllSlotRun {
+    /// Tokens of the non-base slots.
+    tokens: Vec<f32>,
+    /// Their existence targets (1 for a slot with a part).
+    target: Vec<f32>,
+    /// That run's final image tokens (with the readout).
+    image: Option<Vec<f32>>,
 }
 
 /// Sample `i`'s articulation tokens (and, for every `existence_every`-th
@@ -476,7 +485,7 @@ fn sample_tokens(
         {
             let (all, image) = run(mcfg.slots)?;
             let target = (1..mcfg.slots).map(|k| if k < s.parts { 1.0 } else { 0.0 }).collect();
-            Some((all[dim..].to_vec(), target, image))
+            Some(AllSlotRun { tokens: all[dim..].to_vec(), target, image })
         } else {
             None
         };
@@ -540,7 +549,7 @@ fn extract_tokens(
     // same number of them (the same number of views).
     let images = samples
         .iter()
-        .flat_map(|s| s.image.iter().chain(s.existence.as_ref().and_then(|e| e.2.as_ref())));
+        .flat_map(|s| s.image.iter().chain(s.existence.as_ref().and_then(|e| e.image.as_ref())));
     let n = images.clone().next().map_or(0, |x| x.len() / dim);
     if images.clone().any(|x| x.len() != n * dim) {
         return Err(TrainError::Invalid(
@@ -553,7 +562,7 @@ fn extract_tokens(
             if h { (&mut holdout, &mut holdout_e) } else { (&mut train, &mut train_e) };
         let context = s.image.as_deref().map(|x| contexts.push(x));
         rows.push(&s.tokens, &s.targets, context);
-        if let Some((tokens, target, image)) = &s.existence {
+        if let Some(AllSlotRun { tokens, target, image }) = &s.existence {
             erows.tokens.push(tokens, image.as_deref().map(|x| contexts.push(x)));
             erows.target.extend_from_slice(target);
         }
