@@ -154,6 +154,11 @@ enum Command {
 
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
+    /// Articulated stage: train each movable slot on the true part nearest
+    /// its predicted box centre (Hungarian, re-paired every step, the part
+    /// metrics' pairing) instead of the part of the same index.
+    #[arg(long)]
+    match_parts: bool,
     /// Model preset: tiny, small or paper.
     #[arg(long, default_value = "tiny")]
     preset: String,
@@ -244,6 +249,11 @@ struct RefitArgs {
     /// (`readout_per_state` in model.json; implies `--readout`).
     #[arg(long)]
     per_state: bool,
+    /// Train each movable slot on the true part nearest its predicted box
+    /// centre (Hungarian, re-matched every epoch, as the part metrics pair
+    /// parts) instead of the part of the same index. Needs the readout.
+    #[arg(long)]
+    match_parts: bool,
     /// Keep the cached tokens in this file (JSON), to refit the same weights
     /// on the same data again without running the network (recomputed when
     /// the file is of other weights or data).
@@ -492,6 +502,7 @@ fn refit(a: RefitArgs) -> Result<()> {
         seed: a.seed,
         readout: a.readout,
         per_state: a.per_state,
+        match_parts: a.match_parts,
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
@@ -561,6 +572,7 @@ fn train(a: TrainArgs) -> Result<()> {
     cfg.seed = a.seed;
     cfg.checkpoint_every = a.checkpoint_every.max(1);
     cfg.val_every = a.val_every;
+    cfg.match_parts = a.match_parts;
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
     let device = art_model::device_by_name(&a.device)?.autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;

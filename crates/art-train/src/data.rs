@@ -55,6 +55,51 @@ pub struct TrainSample {
     pub background: [f32; 3],
 }
 
+impl Targets {
+    /// The targets with row `k` taken from row `target_of[k]`.
+    pub fn reordered(&self, target_of: &[usize]) -> Targets {
+        fn pick<T: Clone>(v: &[T], target_of: &[usize]) -> Vec<T> {
+            target_of.iter().map(|&j| v[j].clone()).collect()
+        }
+        Targets {
+            center: pick(&self.center, target_of),
+            size: pick(&self.size, target_of),
+            motion: pick(&self.motion, target_of),
+            axis: pick(&self.axis, target_of),
+            pivot: pick(&self.pivot, target_of),
+            dynamics: pick(&self.dynamics, target_of),
+            limit: pick(&self.limit, target_of),
+        }
+    }
+}
+
+impl TrainSample {
+    /// The sample with part `k` (its targets and its supervision images)
+    /// taken from part `target_of[k]`, a permutation of `0..parts`.
+    pub fn reordered(&self, target_of: &[usize]) -> TrainSample {
+        let supervision = self
+            .supervision
+            .iter()
+            .map(|v| SupervisionView {
+                camera: v.camera,
+                state: v.state,
+                width: v.width,
+                height: v.height,
+                parts: target_of.iter().map(|&j| v.parts[j].clone()).collect(),
+            })
+            .collect();
+        TrainSample {
+            dir: self.dir.clone(),
+            category: self.category.clone(),
+            views: self.views.clone(),
+            parts: self.parts,
+            targets: self.targets.reordered(target_of),
+            supervision,
+            background: self.background,
+        }
+    }
+}
+
 fn load_rgba(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), Error> {
     let img = image::open(path)
         .map_err(|source| Error::Image { path: path.to_path_buf(), source })?
@@ -208,4 +253,31 @@ pub fn sample_dirs(dataset: &Path) -> Result<Vec<PathBuf>, Error> {
         .collect();
     dirs.sort();
     Ok(dirs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reordered_targets_take_every_field_from_the_paired_part() {
+        let t = Targets {
+            center: vec![[0.0; 3], [1.0; 3], [2.0; 3]],
+            size: vec![[0.5; 3], [1.5; 3], [2.5; 3]],
+            motion: vec![None, Some(0), Some(1)],
+            axis: vec![[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]],
+            pivot: vec![[0.0; 3], [0.1; 3], [0.2; 3]],
+            dynamics: vec![vec![0.0, 0.0], vec![0.1, 0.9], vec![0.3, 0.7]],
+            limit: vec![0.0, 1.0, 2.0],
+        };
+        let r = t.reordered(&[0, 2, 1]);
+        assert_eq!(r.center, vec![[0.0; 3], [2.0; 3], [1.0; 3]]);
+        assert_eq!(r.size[1], [2.5; 3]);
+        assert_eq!(r.motion, vec![None, Some(1), Some(0)]);
+        assert_eq!(r.axis[2], [0.0, 1.0, 0.0]);
+        assert_eq!(r.pivot[1], [0.2; 3]);
+        assert_eq!(r.dynamics[2], vec![0.1, 0.9]);
+        assert_eq!(r.limit, vec![0.0, 2.0, 1.0]);
+        assert_eq!(t.reordered(&[0, 1, 2]), t);
+    }
 }

@@ -13,7 +13,7 @@
 
 use crate::data::{sample_dirs, SupervisionView, TrainSample};
 use crate::loader::{picks_for_step, Prefetcher};
-use crate::losses::{articulation_losses, existence_loss, LossWeights};
+use crate::losses::{articulation_losses, existence_loss, slot_matching, LossWeights};
 use art_core::JointKind;
 use art_model::{ArtModel, ModelConfig};
 use art_render::{render, FieldConfig, FieldDecoder, Parts, Rays, RenderOptions};
@@ -124,6 +124,16 @@ pub struct TrainConfig {
     /// Detach the renders from the graph (a control: nothing learns from
     /// the rendering losses then). Off in real runs.
     pub cut_render_gradients: bool,
+    /// Articulated stage: train each movable slot on the true part whose
+    /// box centre is nearest its predicted one ([`slot_matching`], DETR's
+    /// set loss; every loss, the per-part images included, follows the
+    /// pairing) instead of the part of the same index. Beyond the paper,
+    /// whose ablation finds the dataset's part order better when training
+    /// from scratch; this is for continuing a run trained in that order,
+    /// where a slot that cannot tell which of several alike cells is its own
+    /// otherwise learns the mean of them.
+    #[serde(default)]
+    pub match_parts: bool,
 }
 
 impl TrainConfig {
@@ -153,6 +163,7 @@ impl TrainConfig {
             val_every: 0,
             lpips_crop: default_lpips_crop(),
             cut_render_gradients: false,
+            match_parts: false,
         }
     }
 
@@ -207,6 +218,10 @@ pub struct StepMetrics {
     pub psnr: f32,
     /// Mean absolute error of box, axis, pivot and dynamics.
     pub articulation_error: f32,
+    /// With `match_parts`: the share of slots trained on another slot's
+    /// part this step (0 without).
+    #[serde(default)]
+    pub rematched: f32,
     pub lr: f64,
     pub beta: f64,
     pub seconds: f64,
@@ -404,6 +419,23 @@ fn object_losses(
     } else {
         full.clone()
     };
+    // The set loss: every loss below sees the sample's parts in the order
+    // of the slots they are paired with.
+    let reordered;
+    let mut rematched = 0.0f32;
+    let sample = if cfg.match_parts && articulated {
+        let target_of = slot_matching(&centres(&out.articulation.center), &sample.targets.center);
+        let moved = target_of.iter().enumerate().filter(|&(k, &j)| k != j).count();
+        rematched = moved as f32 / p as f32;
+        if moved == 0 {
+            sample
+        } else {
+            reordered = sample.reordered(&target_of);
+            &reordered
+        }
+    } else {
+        sample
+    };
     let w = &cfg.weights;
     let zero = || Tensor::<1>::zeros([1], device);
     // Rendering losses, per part, on random rays of every state.
@@ -478,10 +510,17 @@ fn object_losses(
         lpips: scalar(&lpips_loss),
         psnr: -10.0 * rgb_mse.max(1e-10).log10(),
         articulation_error: articulation_error(&out, sample),
+        rematched,
         ..Default::default()
     };
     split.losses = clock.elapsed().as_secs_f64();
     Ok((total, StepMetrics { split, ..metrics }))
+}
+
+/// The rows of a `[P, 3]` tensor (predicted box centres, read off the graph).
+fn centres(t: &Tensor<2>) -> Vec<[f32; 3]> {
+    let v: Vec<f32> = t.clone().detach().into_data().iter::<f32>().collect();
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
 /// Mean absolute error of box centre/size (all parts), axis, pivot and
@@ -856,7 +895,7 @@ fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainErr
 impl StepMetrics {
     /// The per-object values that a batch averages, in one list (so adding a
     /// metric means adding it here once).
-    fn averaged_mut(&mut self) -> [&mut f32; 14] {
+    fn averaged_mut(&mut self) -> [&mut f32; 15] {
         [
             &mut self.loss,
             &mut self.rgb,
@@ -872,6 +911,7 @@ impl StepMetrics {
             &mut self.lpips,
             &mut self.psnr,
             &mut self.articulation_error,
+            &mut self.rematched,
         ]
     }
 }
