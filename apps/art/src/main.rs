@@ -154,11 +154,6 @@ enum Command {
 
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
-    /// Articulated stage: train each movable slot on the true part nearest
-    /// its predicted box centre (Hungarian, re-paired every step, the part
-    /// metrics' pairing) instead of the part of the same index.
-    #[arg(long)]
-    match_parts: bool,
     /// Model preset: tiny, small or paper.
     #[arg(long, default_value = "tiny")]
     preset: String,
@@ -203,6 +198,11 @@ struct TrainArgs {
     /// lpips, motion, bbox, giou, axis, pivot, dynamics, existence, limit).
     #[arg(long, value_delimiter = ',')]
     loss_weights: Vec<String>,
+    /// Articulated stage: train each movable slot on the true part nearest
+    /// its predicted box centre (Hungarian, re-paired every step, the part
+    /// metrics' pairing) instead of the part of the same index.
+    #[arg(long)]
+    match_parts: bool,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
