@@ -229,6 +229,19 @@ pub fn slot_matching(predicted: &[[f32; 3]], truth: &[[f32; 3]]) -> Vec<usize> {
     target_of
 }
 
+/// The share of slots that [`slot_matching`] (or a pairing of rows built
+/// from it) trains on another slot's part.
+pub fn rematched_share(target_of: &[usize]) -> f32 {
+    let moved = target_of.iter().enumerate().filter(|&(i, &t)| i != t).count();
+    moved as f32 / target_of.len().max(1) as f32
+}
+
+/// The rows of a `[n, 3]` tensor (box centres, say) as triples.
+pub fn row_triples(t: Tensor<2>) -> Vec<[f32; 3]> {
+    let v: Vec<f32> = t.into_data().iter::<f32>().collect();
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
 /// The product of the three columns of `[n, 3]` → `[n, 1]` (written out:
 /// its gradient stays finite where a factor is zero).
 fn volume(v: Tensor<2>) -> Tensor<2> {

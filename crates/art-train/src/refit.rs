@@ -54,7 +54,10 @@
 //! reweighting towards objects with more parts, which we accept.
 
 use crate::data::{load_inputs, sample_dirs, Targets};
-use crate::losses::{articulation_losses, binary_cross_entropy, slot_matching, LossWeights};
+use crate::losses::{
+    articulation_losses, binary_cross_entropy, rematched_share, row_triples, slot_matching,
+    LossWeights,
+};
 use crate::train::TrainError;
 use art_core::formats::capture::Capture;
 use art_model::heads::ArticulationHead;
@@ -760,9 +763,7 @@ fn matched_targets(
         idx.extend(r.clone());
         if idx.len() >= 256 || k + 1 == runs.len() {
             let x = head_inputs(readout.as_ref(), &rows.tokens, &idx, device);
-            let c = decode_articulation(&reader.head, x, cfg).center.into_data();
-            let c: Vec<f32> = c.iter::<f32>().collect();
-            centres.extend(c.chunks_exact(3).map(|v| [v[0], v[1], v[2]]));
+            centres.extend(row_triples(decode_articulation(&reader.head, x, cfg).center));
             idx.clear();
         }
     }
@@ -784,12 +785,6 @@ fn slot_targets(
         }
     }
     target_of
-}
-
-/// The share of rows trained on another row's targets.
-fn rematched_share(target_of: &[usize]) -> f32 {
-    let moved = target_of.iter().enumerate().filter(|&(i, &t)| i != t).count();
-    moved as f32 / target_of.len().max(1) as f32
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {

@@ -13,7 +13,9 @@
 
 use crate::data::{sample_dirs, SupervisionView, TrainSample};
 use crate::loader::{picks_for_step, Prefetcher};
-use crate::losses::{articulation_losses, existence_loss, slot_matching, LossWeights};
+use crate::losses::{
+    articulation_losses, existence_loss, rematched_share, row_triples, slot_matching, LossWeights,
+};
 use art_core::JointKind;
 use art_model::{ArtModel, ModelConfig};
 use art_render::{render, FieldConfig, FieldDecoder, Parts, Rays, RenderOptions};
@@ -424,10 +426,10 @@ fn object_losses(
     let reordered;
     let mut rematched = 0.0f32;
     let sample = if cfg.match_parts && articulated {
-        let target_of = slot_matching(&centres(&out.articulation.center), &sample.targets.center);
-        let moved = target_of.iter().enumerate().filter(|&(k, &j)| k != j).count();
-        rematched = moved as f32 / p as f32;
-        if moved == 0 {
+        let centres = row_triples(out.articulation.center.clone().detach());
+        let target_of = slot_matching(&centres, &sample.targets.center);
+        rematched = rematched_share(&target_of);
+        if rematched == 0.0 {
             sample
         } else {
             reordered = sample.reordered(&target_of);
@@ -515,12 +517,6 @@ fn object_losses(
     };
     split.losses = clock.elapsed().as_secs_f64();
     Ok((total, StepMetrics { split, ..metrics }))
-}
-
-/// The rows of a `[P, 3]` tensor (predicted box centres, read off the graph).
-fn centres(t: &Tensor<2>) -> Vec<[f32; 3]> {
-    let v: Vec<f32> = t.clone().detach().into_data().iter::<f32>().collect();
-    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
 /// Mean absolute error of box centre/size (all parts), axis, pivot and
