@@ -265,3 +265,42 @@ fn per_state_readout_reads_each_state_from_its_own_views() {
     assert!(max_abs_diff(before[0].clone(), after[0].clone()) < 1e-6, "state 0 moved");
     assert!(max_abs_diff(before[1].clone(), after[1].clone()) > 1e-3, "state 1 did not");
 }
+
+#[test]
+fn the_box_guided_readout_starts_as_the_first_pass_and_round_trips() {
+    use art_model::transformer::Block;
+    let dev = Device::flex();
+    let first = ModelConfig { articulation_readout: true, readout_per_state: true, ..small_cfg() };
+    let cfg = ModelConfig { box_readout: true, ..first.clone() };
+    dev.seed(4);
+    // A new model's readout is an identity (zeroed residuals).
+    let model = ArtModel::new(&first, &dev).expect("model");
+    let vs = views(&first, 2);
+    let a = model.forward(&vs, 3).expect("forward");
+    // A second pass that is an identity readout too and a copy of the head:
+    // the same outputs, whatever its attention bias.
+    let mut boxed = model.clone();
+    boxed.config = cfg.clone();
+    boxed.box_readout = Some(Block::new(&cfg, BlockKind::Cross, &dev).zero_residual());
+    boxed.box_head = Some(model.articulation_head.clone());
+    let b = boxed.forward(&vs, 3).expect("forward");
+    assert!(max_abs_diff(a.articulation.center.clone(), b.articulation.center) < 1e-6);
+    assert!(
+        max_abs_diff(a.articulation.motion_logits.clone(), b.articulation.motion_logits) < 1e-6
+    );
+    // A trained (here random) second readout changes them, and a checkpoint
+    // keeps it.
+    boxed.box_readout = Some(Block::new(&cfg, BlockKind::Cross, &dev));
+    let c = boxed.forward(&vs, 3).expect("forward");
+    assert!(max_abs_diff(a.articulation.center, c.articulation.center.clone()) > 1e-4);
+    let dir = tempfile::tempdir().expect("tmp");
+    let path = dir.path().join("model.safetensors");
+    checkpoint::save(&boxed, &path).expect("save");
+    let loaded = checkpoint::load(&path, None, &dev).expect("load");
+    assert!(loaded.config.box_readout && loaded.box_readout.is_some() && loaded.box_head.is_some());
+    let d = loaded.forward(&vs, 3).expect("forward");
+    assert!(max_abs_diff(c.articulation.center, d.articulation.center) < 1e-6);
+    // A box readout needs the first readout.
+    let bad = ModelConfig { articulation_readout: false, readout_per_state: false, ..cfg };
+    assert!(ArtModel::new(&bad, &dev).is_err());
+}

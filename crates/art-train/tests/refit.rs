@@ -155,3 +155,76 @@ fn a_refit_that_would_hold_out_every_object_is_an_error() {
     assert!(err.to_string().contains("hold out"), "{err}");
     assert!(!out.exists(), "no partial output");
 }
+
+#[test]
+fn the_box_guided_refit_trains_a_second_pass_and_keeps_the_first() {
+    let root = tempfile::tempdir().expect("tmp");
+    let data = root.path().join("data");
+    dataset(&data);
+    let source = weights(&data, &root.path().join("run"));
+    let device = Device::flex();
+    let boxed = RefitConfig {
+        epochs: 6,
+        batch: 8,
+        holdout_every: 3,
+        box_readout: true,
+        ..RefitConfig::default()
+    };
+    // Weights without a refitted readout have no first pass to guide it.
+    let err = refit_articulation_head(
+        &source,
+        &data,
+        &root.path().join("x"),
+        &boxed,
+        None,
+        &device,
+        &mut |_| {},
+    )
+    .expect_err("no readout");
+    assert!(err.to_string().contains("--box-readout"), "{err}");
+    assert!(!root.path().join("x").exists(), "no partial output");
+
+    let first = root.path().join("first");
+    let cfg = RefitConfig {
+        epochs: 4,
+        batch: 8,
+        holdout_every: 3,
+        per_state: true,
+        ..RefitConfig::default()
+    };
+    refit_articulation_head(&source, &data, &first, &cfg, None, &device, &mut |_| {})
+        .expect("refit");
+    let out = root.path().join("boxed");
+    let report = refit_articulation_head(&first, &data, &out, &boxed, None, &device, &mut |_| {})
+        .expect("box refit");
+    assert!(report.best.total <= report.start.total);
+    let lines = read_lines(&out.join("refit.jsonl"));
+    assert_eq!(lines.len(), boxed.epochs + 1);
+    assert!(lines[boxed.epochs].train_loss < lines[1].train_loss, "it learns");
+
+    let a = art_model::checkpoint::load(&first.join("model.safetensors"), None, &device)
+        .expect("first");
+    let b =
+        art_model::checkpoint::load(&out.join("model.safetensors"), None, &device).expect("boxed");
+    assert!(b.config.box_readout && b.box_readout.is_some() && b.box_head.is_some());
+    assert!(!a.config.box_readout && a.box_readout.is_none());
+    // The first pass and the network are as they were.
+    let (ra, rb) = (a.readout.expect("readout"), b.readout.clone().expect("readout"));
+    assert_eq!(values(ra.attention.q.weight.val()), values(rb.attention.q.weight.val()));
+    assert_eq!(
+        values(a.articulation_head.fc2.weight.val()),
+        values(b.articulation_head.fc2.weight.val())
+    );
+    let s = load_inputs(&sample_dirs(&data).expect("samples")[0], &b.config).expect("sample");
+    let out_b = b.forward(&s.views, s.parts).expect("forward");
+    assert!(values(out_b.articulation.center.clone()).iter().all(|v| v.is_finite()));
+
+    // Deterministic.
+    let again = root.path().join("again");
+    refit_articulation_head(&first, &data, &again, &boxed, None, &device, &mut |_| {})
+        .expect("again");
+    let c = art_model::checkpoint::load(&again.join("model.safetensors"), None, &device)
+        .expect("again");
+    let out_c = c.forward(&s.views, s.parts).expect("forward");
+    assert_eq!(values(out_b.articulation.motion_logits), values(out_c.articulation.motion_logits));
+}
