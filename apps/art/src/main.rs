@@ -254,13 +254,6 @@ struct RefitArgs {
     /// parts) instead of the part of the same index. Needs the readout.
     #[arg(long)]
     match_parts: bool,
-    /// Train a second, box-guided readout and head instead of the first
-    /// (beyond the paper; `box_readout` in model.json): copies of the
-    /// weights' readout and head whose attention is kept near each part's
-    /// first-pass box in every view. Needs refitted weights with a readout;
-    /// not with `--tokens`.
-    #[arg(long)]
-    box_readout: bool,
     /// Keep the cached tokens in this file (JSON), to refit the same weights
     /// on the same data again without running the network (recomputed when
     /// the file is of other weights or data).
@@ -510,7 +503,6 @@ fn refit(a: RefitArgs) -> Result<()> {
         readout: a.readout,
         per_state: a.per_state,
         match_parts: a.match_parts,
-        box_readout: a.box_readout,
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;

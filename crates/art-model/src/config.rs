@@ -103,14 +103,6 @@ pub struct ModelConfig {
     /// presets; `art refit --readout --per-state` adds it.
     #[serde(default)]
     pub readout_per_state: bool,
-    /// Beyond the paper, with `articulation_readout`: a second readout
-    /// block and articulation head, run after the first, whose attention
-    /// is biased towards the image region of each part's first-pass rest
-    /// box ([`crate::box_readout`]); its outputs replace the first pass's.
-    /// Off in the presets; `art refit --box-readout` adds it as a copy of
-    /// the first readout and head.
-    #[serde(default)]
-    pub box_readout: bool,
 }
 
 impl Default for ModelConfig {
@@ -150,7 +142,6 @@ impl ModelConfig {
             limit_output: false,
             articulation_readout: false,
             readout_per_state: false,
-            box_readout: false,
         }
     }
 
@@ -254,9 +245,6 @@ impl ModelConfig {
         }
         if self.readout_per_state && !self.articulation_readout {
             return Err("readout_per_state needs articulation_readout".into());
-        }
-        if self.box_readout && !self.articulation_readout {
-            return Err("box_readout needs articulation_readout".into());
         }
         if !self.dim.is_multiple_of(self.heads) {
             return Err(format!("dim {} is not a multiple of heads {}", self.dim, self.heads));

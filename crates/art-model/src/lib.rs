@@ -9,7 +9,6 @@
 //! through `ModelConfig::dino_features` and [`ArtModel::attach_dino`]; off in
 //! every preset here, since no DINOv2 weights can be downloaded.
 
-pub mod box_readout;
 pub mod checkpoint;
 pub mod config;
 pub mod dino;

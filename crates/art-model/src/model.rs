@@ -9,7 +9,6 @@ use crate::heads::{
 use crate::tokens::{ImageEncoder, View};
 use crate::transformer::Block;
 use crate::ModelError;
-use art_core::camera::Camera;
 use burn::module::{Module, Param};
 use burn::nn::{Initializer, LayerNorm, LayerNormConfig};
 use burn::tensor::{Device, Int, Tensor, TensorData};
@@ -78,10 +77,6 @@ pub struct ArtModel {
     /// With `ModelConfig::articulation_readout`: the articulation tokens'
     /// own cross-attention block on the final image tokens (beyond the paper).
     pub readout: Option<Block>,
-    /// With `ModelConfig::box_readout`: the second, box-guided readout and
-    /// its own articulation head (beyond the paper; [`crate::box_readout`]).
-    pub box_readout: Option<Block>,
-    pub box_head: Option<ArticulationHead>,
     #[module(skip)]
     pub config: ModelConfig,
     /// The frozen DINOv2 encoder, when the config uses its features (not
@@ -108,10 +103,6 @@ impl ArtModel {
             readout: config
                 .articulation_readout
                 .then(|| Block::new(config, crate::BlockKind::Cross, device).zero_residual()),
-            box_readout: config
-                .box_readout
-                .then(|| Block::new(config, crate::BlockKind::Cross, device).zero_residual()),
-            box_head: config.box_readout.then(|| ArticulationHead::new(config, device)),
             config: config.clone(),
             dino: None,
         })
@@ -145,11 +136,6 @@ impl ArtModel {
             ("plane head", self.plane_head.num_params()),
             ("articulation head", self.articulation_head.num_params()),
             ("articulation readout", self.readout.as_ref().map_or(0, |b| b.num_params())),
-            (
-                "box-guided readout and head",
-                self.box_readout.as_ref().map_or(0, |b| b.num_params())
-                    + self.box_head.as_ref().map_or(0, |h| h.num_params()),
-            ),
         ]
     }
 
@@ -255,12 +241,24 @@ impl ArtModel {
         image: Tensor<3>,
         groups: &[Vec<i64>],
     ) -> Vec<Tensor<2>> {
-        match &self.readout {
-            Some(block) => {
-                read_out_with(block, self.config.readout_per_state, art_tokens, image, groups, None)
-            }
-            None => vec![art_tokens],
+        let Some(block) = &self.readout else { return vec![art_tokens] };
+        let [p, d] = art_tokens.dims();
+        let queries = art_tokens.clone().reshape([1, p, d]);
+        if !self.config.readout_per_state {
+            return vec![block.attend(queries, image).reshape([p, d])];
         }
+        let device = art_tokens.device();
+        groups
+            .iter()
+            .map(|ids| {
+                if ids.is_empty() {
+                    return art_tokens.clone();
+                }
+                let ids =
+                    Tensor::<1, Int>::from_data(TensorData::new(ids.clone(), [ids.len()]), &device);
+                block.attend(queries.clone(), image.clone().select(1, ids)).reshape([p, d])
+            })
+            .collect()
     }
 
     /// The articulation head and its remaps on its inputs (paper Sec. 3.2,
@@ -279,68 +277,10 @@ impl ArtModel {
         let art_tokens = x.narrow(1, t - 1, 1).reshape([parts, cfg.dim]);
         let planes = self.plane_head.forward(plane_tokens, cfg);
         let view_states: Vec<usize> = views.iter().map(|v| v.state).collect();
-        let groups = state_token_groups(&view_states, cfg);
-        let inputs = self.read_out(art_tokens.clone(), image.clone(), &groups);
-        let mut articulation = self.decode_articulation(inputs);
-        if let (Some(block), Some(head)) = (&self.box_readout, &self.box_head) {
-            let cameras: Vec<Camera> = views.iter().map(|v| v.camera).collect();
-            let bias = first_pass_bias(&articulation, &cameras, cfg);
-            let per_state = cfg.readout_per_state;
-            let inputs = read_out_with(block, per_state, art_tokens, image, &groups, Some(bias));
-            articulation = decode_articulation(head, inputs, cfg);
-        }
+        let inputs = self.read_out(art_tokens, image, &state_token_groups(&view_states, cfg));
+        let articulation = self.decode_articulation(inputs);
         Ok(ModelOutput { planes, articulation })
     }
-}
-
-/// The box-guided readout's attention bias `[P, N]` from a first pass's
-/// rest boxes ([`crate::box_readout::box_attention_bias`]; no gradient flows
-/// through it).
-pub fn first_pass_bias(first: &Articulation, cameras: &[Camera], cfg: &ModelConfig) -> Tensor<2> {
-    let triples = |t: &Tensor<2>| -> Vec<[f32; 3]> {
-        let v: Vec<f32> = t.clone().into_data().iter::<f32>().collect();
-        v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
-    };
-    let (center, size) = (triples(&first.center), triples(&first.size));
-    let bias = crate::box_readout::box_attention_bias(&center, &size, cameras, cfg);
-    let n = bias.len() / center.len().max(1);
-    Tensor::<2>::from_data(TensorData::new(bias, [center.len(), n]), &first.center.device())
-}
-
-/// The articulation tokens `[P, dim]` updated by a readout `block` from the
-/// image tokens `[1, N, dim]` (one input), or with `per_state` one input per
-/// state, each from that state's image tokens alone (`groups[t]`, the
-/// indices of state `t`'s tokens; a state without views keeps the tokens as
-/// they are). `bias` `[P, N]`: an attention bias over the image tokens (the
-/// box-guided readout's), split by the groups as the tokens are.
-pub fn read_out_with(
-    block: &Block,
-    per_state: bool,
-    art_tokens: Tensor<2>,
-    image: Tensor<3>,
-    groups: &[Vec<i64>],
-    bias: Option<Tensor<2>>,
-) -> Vec<Tensor<2>> {
-    let [p, d] = art_tokens.dims();
-    let queries = art_tokens.clone().reshape([1, p, d]);
-    let bias = bias.map(|b| b.unsqueeze_dim::<3>(0));
-    if !per_state {
-        return vec![block.attend_biased(queries, image, bias).reshape([p, d])];
-    }
-    let device = art_tokens.device();
-    groups
-        .iter()
-        .map(|ids| {
-            if ids.is_empty() {
-                return art_tokens.clone();
-            }
-            let ids =
-                Tensor::<1, Int>::from_data(TensorData::new(ids.clone(), [ids.len()]), &device);
-            let bias = bias.clone().map(|b| b.select(2, ids.clone()));
-            let context = image.clone().select(1, ids);
-            block.attend_biased(queries.clone(), context, bias).reshape([p, d])
-        })
-        .collect()
 }
 
 /// The indices of each state's image tokens, one list per state

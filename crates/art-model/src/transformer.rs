@@ -46,7 +46,7 @@ impl Attention {
     /// under autodiff that was faster here than burn's fused attention.
     pub fn forward(&self, queries: Tensor<3>, context: Tensor<3>) -> Tensor<3> {
         let (keys, values) = self.project_context(context);
-        self.forward_projected(queries, keys, values, None)
+        self.forward_projected(queries, keys, values)
     }
 
     /// The keys and values of `context` (`[b, n, dim]` each).
@@ -55,14 +55,12 @@ impl Attention {
     }
 
     /// [`Attention::forward`] on keys and values already projected
-    /// ([`Attention::project_context`]), with `bias` `[b, nq, nk]` (the same
-    /// for every head) added to the scores before the softmax where given.
+    /// ([`Attention::project_context`]).
     pub fn forward_projected(
         &self,
         queries: Tensor<3>,
         keys: Tensor<3>,
         values: Tensor<3>,
-        bias: Option<Tensor<3>>,
     ) -> Tensor<3> {
         let [b, nq, d] = queries.dims();
         let nk = keys.dims()[1];
@@ -73,22 +71,13 @@ impl Attention {
         let k = split(keys, nk).swap_dims(2, 3);
         let v = split(values, nk);
         let chunk = (MAX_SCORE_ELEMENTS / (b * h * nk).max(1)).max(1);
-        let bias = bias.map(|b| b.unsqueeze_dim::<4>(1));
-        let attend = |q: Tensor<4>, start: usize| {
-            let rows = q.dims()[2];
-            let scores = q.matmul(k.clone());
-            let scores = match &bias {
-                Some(b) => scores + b.clone().narrow(2, start, rows),
-                None => scores,
-            };
-            softmax(scores, 3).matmul(v.clone())
-        };
+        let attend = |q: Tensor<4>| softmax(q.matmul(k.clone()), 3).matmul(v.clone());
         let y = if nq <= chunk {
-            attend(q, 0)
+            attend(q)
         } else {
             let parts: Vec<Tensor<4>> = (0..nq)
                 .step_by(chunk)
-                .map(|s| attend(q.clone().narrow(2, s, chunk.min(nq - s)), s))
+                .map(|s| attend(q.clone().narrow(2, s, chunk.min(nq - s))))
                 .collect();
             Tensor::cat(parts, 2)
         };
@@ -188,17 +177,6 @@ impl Block {
         self.residual(queries, Some(context))
     }
 
-    /// [`Block::attend`] with an attention bias `[b, nq, nk]` where given.
-    pub fn attend_biased(
-        &self,
-        queries: Tensor<3>,
-        context: Tensor<3>,
-        bias: Option<Tensor<3>>,
-    ) -> Tensor<3> {
-        let (keys, values) = self.project_context(context);
-        self.attend_projected(queries, keys, values, bias)
-    }
-
     /// The attention's keys and values of `context` in a cross block (after
     /// its key/value norm): what [`Block::attend_projected`] takes, so that a
     /// context can be projected once and attended to many times.
@@ -210,18 +188,15 @@ impl Block {
         self.attention.project_context(c)
     }
 
-    /// [`Block::attend`] on a context projected by [`Block::project_context`],
-    /// with an attention bias `[b, nq, nk]` where given
-    /// ([`Attention::forward_projected`]).
+    /// [`Block::attend`] on a context projected by [`Block::project_context`].
     pub fn attend_projected(
         &self,
         queries: Tensor<3>,
         keys: Tensor<3>,
         values: Tensor<3>,
-        bias: Option<Tensor<3>>,
     ) -> Tensor<3> {
         let x = queries.clone()
-            + self.attention.forward_projected(self.norm_q.forward(queries), keys, values, bias);
+            + self.attention.forward_projected(self.norm_q.forward(queries), keys, values);
         x.clone() + self.mlp.forward(self.norm_mlp.forward(x))
     }
 
@@ -232,7 +207,7 @@ impl Block {
             Some(c) => self.project_context(c),
             None => self.attention.project_context(self.norm_q.forward(x.clone())),
         };
-        self.attend_projected(x, keys, values, None)
+        self.attend_projected(x, keys, values)
     }
 
     /// Updates `(image tokens, part tokens)`.
@@ -262,38 +237,6 @@ mod tests {
     use burn::tensor::Distribution;
 
     #[test]
-    fn an_attention_bias_moves_every_head_to_the_unmasked_keys() {
-        let device = Device::flex();
-        device.seed(7);
-        let attention = Attention::new(16, 4, &device);
-        let q = Tensor::<3>::random([2, 3, 16], Distribution::Default, &device);
-        let c = Tensor::<3>::random([2, 5, 16], Distribution::Default, &device);
-        // Query row r of batch b may only see key (r + b) % 5: with the
-        // others at −1e4, it is attention over that key alone, whose output
-        // is that key's value through the output map.
-        let mut bias = vec![-1e4f32; 2 * 3 * 5];
-        for b in 0..2 {
-            for r in 0..3 {
-                bias[(b * 3 + r) * 5 + (r + b) % 5] = 0.0;
-            }
-        }
-        let bias = Tensor::<3>::from_data(burn::tensor::TensorData::new(bias, [2, 3, 5]), &device);
-        let (k, v) = attention.project_context(c.clone());
-        let got: Vec<f32> =
-            attention.forward_projected(q, k, v.clone(), Some(bias)).into_data().iter().collect();
-        let want: Vec<f32> = attention.out.forward(v).into_data().iter().collect();
-        for b in 0..2 {
-            for r in 0..3 {
-                let key = (r + b) % 5;
-                for j in 0..16 {
-                    let (g, w) = (got[(b * 3 + r) * 16 + j], want[(b * 5 + key) * 16 + j]);
-                    assert!((g - w).abs() < 1e-4, "batch {b} row {r} channel {j}: {g} vs {w}");
-                }
-            }
-        }
-    }
-
-    #[test]
     fn a_block_with_zeroed_residuals_is_the_identity() {
         let device = Device::flex();
         let cfg = ModelConfig { dim: 16, heads: 2, ..ModelConfig::tiny() };
@@ -304,7 +247,7 @@ mod tests {
         let values = |t: Tensor<3>| t.into_data().iter::<f32>().collect::<Vec<_>>();
         let (k, v) = block.project_context(c.clone());
         let direct = values(block.attend(q.clone(), c.clone()));
-        for (a, b) in direct.iter().zip(values(block.attend_projected(q.clone(), k, v, None))) {
+        for (a, b) in direct.iter().zip(values(block.attend_projected(q.clone(), k, v))) {
             assert!((a - b).abs() < 1e-6, "{a} vs {b}");
         }
         assert_ne!(direct, values(q.clone()));

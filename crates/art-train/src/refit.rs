@@ -61,7 +61,7 @@ use crate::losses::{
 use crate::train::TrainError;
 use art_core::formats::capture::Capture;
 use art_model::heads::ArticulationHead;
-use art_model::model::{decode_articulation, first_pass_bias, state_token_groups};
+use art_model::model::{decode_articulation, state_token_groups};
 use art_model::transformer::Block;
 use art_model::{ArtModel, ModelConfig};
 use burn::module::{Module, Param};
@@ -116,14 +116,6 @@ pub struct RefitConfig {
     /// dataset's part order.
     #[serde(default)]
     pub match_parts: bool,
-    /// Train a second, box-guided readout and head
-    /// (`ModelConfig::box_readout`, [`art_model::box_readout`]) instead of
-    /// the first: copies of the weights' readout and head, whose attention
-    /// is biased towards each part's first-pass rest box. The first pass
-    /// (the weights' own readout and head) is frozen. Needs weights with a
-    /// readout; weights that have a box-guided readout train it again.
-    #[serde(default)]
-    pub box_readout: bool,
 }
 
 impl Default for RefitConfig {
@@ -140,7 +132,6 @@ impl Default for RefitConfig {
             readout: false,
             per_state: false,
             match_parts: false,
-            box_readout: false,
         }
     }
 }
@@ -214,22 +205,14 @@ struct TokenRows {
     /// in [`Contexts`].
     #[serde(default)]
     context: Vec<usize>,
-    /// With the box-guided readout: each row's attention bias over its
-    /// context's image tokens, `[rows, n]` (not kept in the cache file).
-    #[serde(skip)]
-    bias: Vec<f32>,
 }
 
 impl TokenRows {
-    /// Appends the rows of one network run (of context `context`, with the
-    /// readout; `bias` with the box-guided readout).
-    fn push(&mut self, tokens: &[f32], context: Option<usize>, bias: Option<&[f32]>) {
+    /// Appends the rows of one network run (of context `context`, with the readout).
+    fn push(&mut self, tokens: &[f32], context: Option<usize>) {
         self.tokens.extend_from_slice(tokens);
         if let Some(c) = context {
             self.context.extend(std::iter::repeat_n(c, tokens.len() / self.dim));
-        }
-        if let Some(b) = bias {
-            self.bias.extend_from_slice(b);
         }
     }
 }
@@ -247,8 +230,8 @@ impl Rows {
         self.targets.center.len()
     }
 
-    fn push(&mut self, tokens: &[f32], t: &Targets, context: Option<usize>, bias: Option<&[f32]>) {
-        self.tokens.push(tokens, context, bias);
+    fn push(&mut self, tokens: &[f32], t: &Targets, context: Option<usize>) {
+        self.tokens.push(tokens, context);
         self.targets.center.extend_from_slice(&t.center);
         self.targets.size.extend_from_slice(&t.size);
         self.targets.motion.extend_from_slice(&t.motion);
@@ -384,7 +367,7 @@ fn head_inputs(
     idx: &[usize],
     device: &Device,
 ) -> Vec<Tensor<2>> {
-    let TokenRows { dim, tokens, context, .. } = rows;
+    let TokenRows { dim, tokens, context } = rows;
     let dim = *dim;
     let Some(Readout { block, kv, groups }) = readout else {
         return vec![gather_rows(tokens, dim, idx, device)];
@@ -412,22 +395,12 @@ fn head_inputs(
     let (keys, values) = (kv.keys.gather(&objects, device), kv.values.gather(&objects, device));
     let flat: Vec<i64> = slot_of.iter().map(|&(g, k)| (g * width + k) as i64).collect();
     let rows_of = Tensor::<1, Int>::from_data(TensorData::new(flat, [idx.len()]), device);
-    // The box-guided readout's bias rows, laid out as the queries (padding
-    // rows unbiased).
-    let n = kv.keys.n;
-    let bias = (!rows.bias.is_empty()).then(|| {
-        let mut b = vec![0f32; objects.len() * width * n];
-        for (&i, &(g, k)) in idx.iter().zip(&slot_of) {
-            b[(g * width + k) * n..][..n].copy_from_slice(&rows.bias[i * n..(i + 1) * n]);
-        }
-        Tensor::<3>::from_data(TensorData::new(b, [objects.len(), width, n]), device)
-    });
-    let attend = |keys: Tensor<3>, values: Tensor<3>, bias: Option<Tensor<3>>| {
-        let out = block.attend_projected(queries.clone(), keys, values, bias);
+    let attend = |keys: Tensor<3>, values: Tensor<3>| {
+        let out = block.attend_projected(queries.clone(), keys, values);
         out.reshape([objects.len() * width, dim]).select(0, rows_of.clone())
     };
     if groups.is_empty() {
-        return vec![attend(keys, values, bias)];
+        return vec![attend(keys, values)];
     }
     groups
         .iter()
@@ -438,8 +411,7 @@ fn head_inputs(
                 return gather_rows(tokens, dim, idx, device);
             }
             let ids = Tensor::<1, Int>::from_data(TensorData::new(g.clone(), [g.len()]), device);
-            let bias = bias.clone().map(|b| b.select(2, ids.clone()));
-            attend(keys.clone().select(1, ids.clone()), values.clone().select(1, ids), bias)
+            attend(keys.clone().select(1, ids.clone()), values.clone().select(1, ids))
         })
         .collect()
 }
@@ -495,8 +467,6 @@ struct SampleTokens {
     targets: Targets,
     /// The final image tokens (with the readout).
     image: Option<Vec<f32>>,
-    /// The box-guided readout's bias rows (with `box_readout`).
-    bias: Option<Vec<f32>>,
     /// The all-slot run, for every `existence_every`-th sample.
     existence: Option<AllSlotRun>,
 }
@@ -509,8 +479,6 @@ struct AllSlotRun {
     target: Vec<f32>,
     /// That run's final image tokens (with the readout).
     image: Option<Vec<f32>>,
-    /// Its box-guided readout's bias rows, of the non-base slots.
-    bias: Option<Vec<f32>>,
 }
 
 /// Sample `i`'s articulation tokens (and, for every `existence_every`-th
@@ -524,34 +492,21 @@ fn sample_tokens(
     let mcfg = &frozen.config;
     let dim = mcfg.dim;
     let s = load_inputs(dir, mcfg)?;
-    let cameras: Vec<_> = s.views.iter().map(|v| v.camera).collect();
-    let view_states: Vec<usize> = s.views.iter().map(|v| v.state).collect();
-    let groups = state_token_groups(&view_states, mcfg);
-    type Run = (Vec<f32>, Option<Vec<f32>>, Option<Vec<f32>>);
-    let run = |parts: usize| -> Result<Run, TrainError> {
+    let run = |parts: usize| -> Result<(Vec<f32>, Option<Vec<f32>>), TrainError> {
         let (art, image) = frozen.articulation_tokens(&s.views, parts)?;
-        // The box-guided readout's bias, from the frozen first pass.
-        let bias = cfg.box_readout.then(|| {
-            let [n, d] = image.dims();
-            let inputs = frozen.read_out(art.clone(), image.clone().reshape([1, n, d]), &groups);
-            let first = frozen.decode_articulation(inputs);
-            tensor_values(first_pass_bias(&first, &cameras, mcfg))
-        });
-        Ok((tensor_values(art), cfg.readout.then(|| tensor_values(image)), bias))
+        Ok((tensor_values(art), cfg.readout.then(|| tensor_values(image))))
     };
-    let (tokens, image, bias) = run(s.parts)?;
+    let (tokens, image) = run(s.parts)?;
     let existence =
         if cfg.existence_every > 0 && i.is_multiple_of(cfg.existence_every) && s.parts < mcfg.slots
         {
-            let (all, image, bias) = run(mcfg.slots)?;
+            let (all, image) = run(mcfg.slots)?;
             let target = (1..mcfg.slots).map(|k| if k < s.parts { 1.0 } else { 0.0 }).collect();
-            // Without the base's row.
-            let bias = bias.map(|b| b[b.len() / mcfg.slots..].to_vec());
-            Some(AllSlotRun { tokens: all[dim..].to_vec(), target, image, bias })
+            Some(AllSlotRun { tokens: all[dim..].to_vec(), target, image })
         } else {
             None
         };
-    Ok(SampleTokens { tokens, targets: s.targets, image, bias, existence })
+    Ok(SampleTokens { tokens, targets: s.targets, image, existence })
 }
 
 /// Runs the frozen network of `model_path` over every sample and keeps its
@@ -623,10 +578,9 @@ fn extract_tokens(
         let (rows, erows) =
             if h { (&mut holdout, &mut holdout_e) } else { (&mut train, &mut train_e) };
         let context = s.image.as_deref().map(|x| contexts.push(x));
-        rows.push(&s.tokens, &s.targets, context, s.bias.as_deref());
-        if let Some(AllSlotRun { tokens, target, image, bias }) = &s.existence {
-            let context = image.as_deref().map(|x| contexts.push(x));
-            erows.tokens.push(tokens, context, bias.as_deref());
+        rows.push(&s.tokens, &s.targets, context);
+        if let Some(AllSlotRun { tokens, target, image }) = &s.existence {
+            erows.tokens.push(tokens, image.as_deref().map(|x| contexts.push(x)));
             erows.target.extend_from_slice(target);
         }
     }
@@ -888,20 +842,6 @@ pub fn refit_articulation_head(
             "refit --match-parts needs the readout (--readout or --per-state)".into(),
         ));
     }
-    let box_readout = cfg.box_readout || mcfg.box_readout;
-    if box_readout && !(mcfg.articulation_readout && mcfg.limit_output) {
-        return Err(TrainError::Invalid(format!(
-            "refit --box-readout: {} has no refitted readout to guide (refit it with --readout first)",
-            model_path.display()
-        )));
-    }
-    if box_readout && tokens_file.is_some() {
-        return Err(TrainError::Invalid(
-            "refit --box-readout: --tokens is not supported (the attention biases are not cached)"
-                .into(),
-        ));
-    }
-    let cfg = &RefitConfig { box_readout, ..cfg.clone() };
     // 1. The tokens: from the cache file when it is of this network, data
     // and split, else computed (and written there).
     let fingerprint = fingerprint(weights, &dirs, cfg)?;
@@ -944,18 +884,11 @@ pub fn refit_articulation_head(
     }
     model.config.articulation_readout = cfg.readout;
     model.config.readout_per_state = cfg.per_state;
-    model.config.box_readout = cfg.box_readout;
     let mcfg = model.config.clone();
     let groups = if cfg.per_state { state_groups(&dirs, &mcfg)? } else { vec![] };
-    // With the box-guided readout, the second pass is trained (from the
-    // first pass's copy, or its own weights where it has them).
-    if cfg.box_readout {
-        head = model.box_head.clone().unwrap_or(head);
-    }
-    let readout = match (&model.box_readout, &model.readout, model.blocks.last()) {
-        (Some(block), _, _) if cfg.box_readout => Some(block.clone()),
-        (_, Some(block), _) => Some(block.clone()),
-        (_, None, Some(last)) if cfg.readout => Some(Block::readout_from(last)),
+    let readout = match (&model.readout, model.blocks.last()) {
+        (Some(block), _) => Some(block.clone()),
+        (None, Some(last)) if cfg.readout => Some(Block::readout_from(last)),
         _ => None,
     };
     let kv = readout.as_ref().map(|b| KeysValues::new(b, &contexts, &ad));
@@ -1055,13 +988,8 @@ pub fn refit_articulation_head(
     }
 
     // 3. Write the weights folder.
-    if cfg.box_readout {
-        model.box_head = Some(best_reader.head);
-        model.box_readout = best_reader.readout;
-    } else {
-        model.articulation_head = best_reader.head;
-        model.readout = best_reader.readout;
-    }
+    model.articulation_head = best_reader.head;
+    model.readout = best_reader.readout;
     let report = RefitReport {
         config: cfg.clone(),
         source: weights.to_path_buf(),
