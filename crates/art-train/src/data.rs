@@ -56,19 +56,20 @@ pub struct TrainSample {
 }
 
 impl Targets {
-    /// The targets with row `k` taken from row `target_of[k]`.
-    pub fn reordered(&self, target_of: &[usize]) -> Targets {
-        fn pick<T: Clone>(v: &[T], target_of: &[usize]) -> Vec<T> {
-            target_of.iter().map(|&j| v[j].clone()).collect()
+    /// The targets of rows `rows`, in that order: row `k` of the result is
+    /// row `rows[k]` (a selection, or with a permutation a reordering).
+    pub fn pick(&self, rows: &[usize]) -> Targets {
+        fn pick<T: Clone>(v: &[T], rows: &[usize]) -> Vec<T> {
+            rows.iter().map(|&j| v[j].clone()).collect()
         }
         Targets {
-            center: pick(&self.center, target_of),
-            size: pick(&self.size, target_of),
-            motion: pick(&self.motion, target_of),
-            axis: pick(&self.axis, target_of),
-            pivot: pick(&self.pivot, target_of),
-            dynamics: pick(&self.dynamics, target_of),
-            limit: pick(&self.limit, target_of),
+            center: pick(&self.center, rows),
+            size: pick(&self.size, rows),
+            motion: pick(&self.motion, rows),
+            axis: pick(&self.axis, rows),
+            pivot: pick(&self.pivot, rows),
+            dynamics: pick(&self.dynamics, rows),
+            limit: pick(&self.limit, rows),
         }
     }
 }
@@ -93,7 +94,7 @@ impl TrainSample {
             category: self.category.clone(),
             views: self.views.clone(),
             parts: self.parts,
-            targets: self.targets.reordered(target_of),
+            targets: self.targets.pick(target_of),
             supervision,
             background: self.background,
         }
@@ -260,7 +261,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn reordered_targets_take_every_field_from_the_paired_part() {
+    fn picked_targets_take_every_field_from_the_picked_row() {
         let t = Targets {
             center: vec![[0.0; 3], [1.0; 3], [2.0; 3]],
             size: vec![[0.5; 3], [1.5; 3], [2.5; 3]],
@@ -270,7 +271,7 @@ mod tests {
             dynamics: vec![vec![0.0, 0.0], vec![0.1, 0.9], vec![0.3, 0.7]],
             limit: vec![0.0, 1.0, 2.0],
         };
-        let r = t.reordered(&[0, 2, 1]);
+        let r = t.pick(&[0, 2, 1]);
         assert_eq!(r.center, vec![[0.0; 3], [2.0; 3], [1.0; 3]]);
         assert_eq!(r.size[1], [2.5; 3]);
         assert_eq!(r.motion, vec![None, Some(1), Some(0)]);
@@ -278,6 +279,7 @@ mod tests {
         assert_eq!(r.pivot[1], [0.2; 3]);
         assert_eq!(r.dynamics[2], vec![0.1, 0.9]);
         assert_eq!(r.limit, vec![0.0, 2.0, 1.0]);
-        assert_eq!(t.reordered(&[0, 1, 2]), t);
+        assert_eq!(t.pick(&[0, 1, 2]), t);
+        assert_eq!(t.pick(&[2]).limit, vec![2.0]);
     }
 }

@@ -240,21 +240,6 @@ impl Rows {
         self.targets.dynamics.extend(t.dynamics.iter().cloned());
         self.targets.limit.extend_from_slice(&t.limit);
     }
-
-    /// The targets of rows `idx`.
-    fn targets(&self, idx: &[usize]) -> Targets {
-        let t = &self.targets;
-        let pick = |v: &[[f32; 3]]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
-        Targets {
-            center: pick(&t.center),
-            size: pick(&t.size),
-            motion: idx.iter().map(|&i| t.motion[i]).collect(),
-            axis: pick(&t.axis),
-            pivot: pick(&t.pivot),
-            dynamics: idx.iter().map(|&i| t.dynamics[i].clone()).collect(),
-            limit: idx.iter().map(|&i| t.limit[i]).collect(),
-        }
-    }
 }
 
 /// Cached all-slot tokens of the non-base slots with their existence targets.
@@ -668,8 +653,8 @@ fn head_losses(
     let decode = |x| decode_articulation(&reader.head, x, cfg);
     let x = head_inputs(readout, &rows.tokens, idx, device);
     let targets = match target_of {
-        Some(t) => rows.targets(&idx.iter().map(|&i| t[i]).collect::<Vec<_>>()),
-        None => rows.targets(idx),
+        Some(t) => rows.targets.pick(&idx.iter().map(|&i| t[i]).collect::<Vec<_>>()),
+        None => rows.targets.pick(idx),
     };
     let a = articulation_losses(&decode(x), &targets, true, device);
     let e = if eidx.is_empty() {
