@@ -28,6 +28,15 @@ mkdir -p "$work"
 # few storage parts, so variants are also compared here.
 "$art" generate --category all --count 50 --seed 15 --split val --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-val-large"
+# A larger test split (session 13), 50 more objects per category from the
+# test seed range (15-64), and the report of record over all 455 test
+# samples: a folder that links both test folders' samples.
+"$art" generate --category all --count 50 --seed 15 --split test --views 4 --novel 4 \
+  --res 64 --sup-res 64 -o "$work/data-test-large"
+mkdir -p "$work/data-test-all"
+for sample in "$work"/data-test/*/ "$work"/data-test-large/*/; do
+  ln -sfn "$(cd "$sample" && pwd)" "$work/data-test-all/$(basename "$sample")"
+done
 resume() { if [ -f "$1/checkpoint/state.json" ]; then echo --resume; fi; }
 # Across sessions: the committed state of the articulated run
 # (weights/tiny/resume: parameters with their ids, optimizer, step and RNG,
