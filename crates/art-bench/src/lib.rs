@@ -4,6 +4,7 @@
 //! ([`report`]), and the contact sheet of one reconstruction ([`sheet`]).
 
 pub mod baseline;
+pub mod overfit;
 pub mod report;
 pub mod run;
 pub mod sheet;

@@ -64,6 +64,11 @@ pub struct ModelConfig {
     pub plane_upsample: usize,
     /// Feature channels per plane.
     pub plane_channels: usize,
+    /// Beyond the paper: hidden channels of a residual 3×3 convolution over
+    /// the unpatchified planes (`heads::PlaneRefine`); 0 (off, the linear
+    /// unpatchify alone) in configurations written before it existed.
+    #[serde(default)]
+    pub plane_refine: usize,
     /// Radius r of the bounding sphere (FORMATS.md: 1).
     pub radius: f64,
     /// Width of the DINOv2 features concatenated to every patch token's raw
@@ -137,6 +142,7 @@ impl ModelConfig {
             plane_grid: 24,
             plane_upsample: 8,
             plane_channels: 32,
+            plane_refine: 0,
             radius: 1.0,
             dino_features: 0,
             limit_output: false,
@@ -161,7 +167,8 @@ impl ModelConfig {
 
     /// Small enough to train on 2 CPU cores: 64² inputs, embedding 128,
     /// 8 blocks, 4² tokens per plane pair upsampled 8× to 32² planes with 16
-    /// channels.
+    /// channels, refined by a residual convolution of 32 hidden channels
+    /// (docs/experiments.md).
     pub fn tiny() -> Self {
         ModelConfig {
             preset: "tiny".into(),
@@ -171,6 +178,7 @@ impl ModelConfig {
             blocks: 8,
             plane_grid: 4,
             plane_channels: 16,
+            plane_refine: 32,
             ..ModelConfig::paper()
         }
     }

@@ -50,6 +50,10 @@ pub fn forward_flops(cfg: &ModelConfig, views: usize, parts: usize) -> Flops {
     }
     let u = cfg.plane_upsample as f64;
     f.plane_head = 2.0 * (np - parts as f64) * d * 2.0 * cfg.plane_channels as f64 * u * u;
+    // the refinement: two 3×3 convolutions C → hidden → C over 6 planes of
+    // R² texels per part
+    let texels = 6.0 * parts as f64 * (cfg.plane_resolution() as f64).powi(2);
+    f.plane_head += 2.0 * texels * 9.0 * 2.0 * (cfg.plane_channels * cfg.plane_refine) as f64;
     f.articulation_head = 2.0 * parts as f64 * (d * d + d * cfg.articulation_outputs() as f64);
     f
 }

@@ -3,7 +3,8 @@
 
 use crate::config::ModelConfig;
 use burn::module::Module;
-use burn::nn::{Linear, LinearConfig};
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{Initializer, Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::{gelu, sigmoid};
 use burn::tensor::{Device, Tensor};
 
@@ -42,6 +43,15 @@ pub fn remap_limit(raw: Tensor<2>) -> Tensor<2> {
     sigmoid(raw)
 }
 
+/// Standard deviation of the plane head's initial weights. burn's default
+/// (Kaiming-uniform, std ≈ 0.05 at `dim` 128) starts every part's field as
+/// texel-level noise of amplitude ≈ 1 around the SDF prior, which the
+/// network must first unlearn; ten times smaller, the field starts as the
+/// prior sphere and grows smooth structure from the rendering gradients
+/// (on the overfit benchmark, docs/experiments.md: per-part PSNR +2.7 dB and
+/// field-render PSNR +1.5 dB after 300 steps).
+pub const PLANE_INIT_STD: f64 = 0.005;
+
 /// Part tokens → hexa-planes. Each of a slot's `3g²` plane tokens fills its
 /// cell of the ± planes of its pair with an `u × u` patch of `C` channels
 /// (a linear map per token, i.e. a transposed convolution with kernel and
@@ -49,12 +59,51 @@ pub fn remap_limit(raw: Tensor<2>) -> Tensor<2> {
 #[derive(Module, Debug)]
 pub struct PlaneHead {
     pub proj: Linear,
+    /// With `ModelConfig::plane_refine > 0`: a residual convolution over
+    /// each unpatchified plane (beyond the paper; see [`PlaneRefine`]).
+    pub refine: Option<PlaneRefine>,
+}
+
+/// A residual refinement of the unpatchified planes: `x + conv₃ₓ₃(gelu(
+/// conv₃ₓ₃(x)))`, per plane, `C → hidden → C` channels. The linear
+/// unpatchify makes every token's `u × u` block on its own, so the planes
+/// are blocky and not continuous across blocks, and every block lies in the
+/// `dim`-wide span of one shared matrix; the convolution mixes neighbouring
+/// texels across block borders (the LRM family's convolutional upsamplers do
+/// the same). Its last layer starts at zero: an identity at init.
+#[derive(Module, Debug)]
+pub struct PlaneRefine {
+    pub conv1: Conv2d,
+    pub conv2: Conv2d,
+}
+
+impl PlaneRefine {
+    fn new(channels: usize, hidden: usize, device: &Device) -> Self {
+        let conv = |i: usize, o: usize| {
+            Conv2dConfig::new([i, o], [3, 3]).with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+        };
+        PlaneRefine {
+            conv1: conv(channels, hidden).init(device),
+            conv2: conv(hidden, channels).with_initializer(Initializer::Zeros).init(device),
+        }
+    }
+
+    /// `[B, C, R, R]` → `[B, C, R, R]`.
+    pub fn forward(&self, planes: Tensor<4>) -> Tensor<4> {
+        planes.clone() + self.conv2.forward(gelu(self.conv1.forward(planes)))
+    }
 }
 
 impl PlaneHead {
     pub fn new(cfg: &ModelConfig, device: &Device) -> Self {
         let u = cfg.plane_upsample;
-        PlaneHead { proj: LinearConfig::new(cfg.dim, 2 * cfg.plane_channels * u * u).init(device) }
+        PlaneHead {
+            proj: LinearConfig::new(cfg.dim, 2 * cfg.plane_channels * u * u)
+                .with_initializer(Initializer::Normal { mean: 0.0, std: PLANE_INIT_STD })
+                .init(device),
+            refine: (cfg.plane_refine > 0)
+                .then(|| PlaneRefine::new(cfg.plane_channels, cfg.plane_refine, device)),
+        }
     }
 
     /// `plane_tokens`: `[P, 3g², dim]` (pair-major: xy, yz, xz; then row-major
@@ -69,7 +118,11 @@ impl PlaneHead {
                                                  // [P, pair, i, j, sign, C, di, dj] → [P, pair, sign, C, i, di, j, dj]
         let x = x.reshape([p * 3, g, g, 2, c, u, u]);
         let x = x.permute([0, 3, 4, 1, 5, 2, 6]);
-        x.reshape([p, 6, c, g * u, g * u])
+        let r = g * u;
+        match &self.refine {
+            Some(refine) => refine.forward(x.reshape([p * 6, c, r, r])).reshape([p, 6, c, r, r]),
+            None => x.reshape([p, 6, c, r, r]),
+        }
     }
 }
 

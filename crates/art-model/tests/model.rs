@@ -112,6 +112,55 @@ fn plane_head_puts_each_token_in_its_cell() {
     }
 }
 
+/// The plane refinement (`plane_refine`) starts as an identity, and once
+/// trained a token reaches only its own plane pair, within two texels of
+/// its cell (two 3×3 convolutions), across the cell's border.
+#[test]
+fn plane_refine_starts_as_identity_and_stays_local() {
+    let cfg = ModelConfig { plane_grid: 4, plane_upsample: 4, plane_refine: 8, ..small_cfg() };
+    let dev = Device::flex();
+    dev.seed(3);
+    let mut head = PlaneHead::new(&cfg, &dev);
+    let plain = PlaneHead { proj: head.proj.clone(), refine: None };
+    let g = cfg.plane_grid;
+    let n = 3 * g * g;
+    let tokens = Tensor::<3>::random([2, n, cfg.dim], Distribution::Normal(0.0, 1.0), &dev);
+    let a = head.forward(tokens.clone(), &cfg);
+    assert_eq!(max_abs_diff(a, plain.forward(tokens, &cfg)), 0.0, "identity at init");
+
+    let refine = head.refine.as_mut().expect("refine");
+    refine.conv2 =
+        burn::nn::conv::Conv2dConfig::new([cfg.plane_refine, cfg.plane_channels], [3, 3])
+            .with_padding(burn::nn::PaddingConfig2d::Explicit(1, 1, 1, 1))
+            .init(&dev);
+    let zeros = Tensor::<3>::zeros([1, n, cfg.dim], &dev);
+    let base = head.forward(zeros, &cfg);
+    let k = g * g + g + 1; // pair 1 (yz), cell (i, j) = (1, 1)
+    let mut data = vec![0.0f32; n * cfg.dim];
+    data[k * cfg.dim..(k + 1) * cfg.dim].iter_mut().for_each(|v| *v = 3.0);
+    let poked = head.forward(
+        Tensor::<3>::from_data(burn::tensor::TensorData::new(data, [1, n, cfg.dim]), &dev),
+        &cfg,
+    );
+    let diff = (poked - base).abs().sum_dim(2).into_data().try_to_vec::<f32>().expect("data");
+    let (u, r) = (cfg.plane_upsample, cfg.plane_resolution());
+    let (lo, hi) = (u as i64 - 2, 2 * u as i64 + 1); // the cell [u, 2u) grown by 2
+    let mut outside_cell = 0;
+    for plane in 0..6 {
+        for y in 0..r {
+            for x in 0..r {
+                if diff[(plane * r + y) * r + x] > 1e-6 {
+                    let near = |c: usize| (lo..=hi).contains(&(c as i64));
+                    assert!(plane == 2 || plane == 3, "plane {plane} changed");
+                    assert!(near(x) && near(y), "texel ({x}, {y}) of plane {plane} changed");
+                    outside_cell += usize::from(y / u != 1 || x / u != 1);
+                }
+            }
+        }
+    }
+    assert!(outside_cell > 0, "the refinement reaches across the cell's border");
+}
+
 #[test]
 fn remaps_stay_in_their_ranges() {
     let dev = Device::flex();

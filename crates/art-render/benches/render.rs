@@ -3,7 +3,9 @@
 //! of width 64. Rays per second forward and forward+backward, and the split
 //! into stages (ray geometry, plane sampling, MLPs + density, compositing),
 //! each stage timed alone (forward, and forward+backward with its inputs as
-//! leaves). Median of 5 after one warm-up run.
+//! leaves), and the render with 32 importance samples per part added
+//! (training's default; the gradient-free pass included). Median of 5
+//! after one warm-up run.
 //!
 //! `cargo bench -p art-render [--features fused]` (release profile, `flex`
 //! CPU device; with `fused`, also the fused plane-sampling rows).
@@ -141,6 +143,10 @@ fn main() {
     let (fwd, fwd_bwd) = whole(&options);
     let dense_options = RenderOptions { skip_missed: false, ..options.clone() };
     let (dense_fwd, dense_fwd_bwd) = whole(&dense_options);
+    // training's default: 32 more samples where a gradient-free pass found
+    // the surface (the pass is inside both timings)
+    let importance_options = RenderOptions { importance_samples: S, ..options.clone() };
+    let (imp_fwd, imp_fwd_bwd) = whole(&importance_options);
     #[cfg(feature = "fused")]
     let extra_wholes = {
         let fused =
@@ -337,6 +343,7 @@ fn main() {
     };
     row("render, skip missed pairs (default)", fwd, fwd_bwd);
     row("render, every ray-part pair", dense_fwd, dense_fwd_bwd);
+    row("render, + 32 importance samples (training)", imp_fwd, imp_fwd_bwd);
     for (name, f, fb) in &extra_wholes {
         row(name, *f, *fb);
     }

@@ -172,11 +172,11 @@ impl FieldDecoder {
         self.sdf_mlp(features).reshape([p, m]) + self.sdf_prior(offset)
     }
 
-    /// Unit normals `∇s / ‖∇s‖` `[P, M, 3]` at rest-frame points `[P, M, 3]`
-    /// by central differences of the SDF with step `h` (object units), as the
-    /// paper does after Neuralangelo ("numerically differentiating the SDF").
+    /// The SDF's gradient `∇s` `[P, M, 3]` at rest-frame points `[P, M, 3]`
+    /// by central differences with step `h` (object units), as the paper does
+    /// after Neuralangelo ("numerically differentiating the SDF").
     /// Differentiable (six extra SDF evaluations).
-    pub fn normals(
+    pub fn sdf_gradient(
         &self,
         planes: Tensor<5>,
         center: Tensor<2>,
@@ -203,7 +203,20 @@ impl FieldDecoder {
                 (plus - minus).reshape([p, m, 1])
             })
             .collect::<Vec<_>>();
-        let grad = Tensor::cat(grad, 2) / (2.0 * h);
+        Tensor::cat(grad, 2) / (2.0 * h)
+    }
+
+    /// Unit normals `∇s / ‖∇s‖` `[P, M, 3]` at rest-frame points `[P, M, 3]`
+    /// ([`sdf_gradient`](Self::sdf_gradient) normalised). Differentiable.
+    pub fn normals(
+        &self,
+        planes: Tensor<5>,
+        center: Tensor<2>,
+        size: Tensor<2>,
+        points: Tensor<3>,
+        h: f64,
+    ) -> Tensor<3> {
+        let grad = self.sdf_gradient(planes, center, size, points, h);
         let norm = (grad.clone().square().sum_dim(2) + 1e-20).sqrt();
         grad / norm
     }

@@ -10,6 +10,8 @@
 //!   (prismatic / revolute, Rodrigues rotation in tensors);
 //! - [`sampling`]: ray–box slab intersection with the rest-state box and
 //!   stratified samples on the valid segment;
+//! - [`importance`]: where the samples go on each segment: uniform strata,
+//!   and (beyond the paper) importance samples from a gradient-free pass;
 //! - [`field`]: the hexa-plane query and the [`FieldDecoder`] (SDF and RGB
 //!   MLPs shared by all parts, SDF = MLP + sphere prior), finite-difference
 //!   normals;
@@ -28,6 +30,7 @@ pub mod density;
 pub mod field;
 #[cfg(feature = "fused")]
 pub mod fused;
+pub mod importance;
 pub mod kinematics;
 pub mod render;
 pub mod sampling;
@@ -35,8 +38,8 @@ pub mod sampling;
 pub use art_core::JointKind;
 pub use field::{Activation, FieldConfig, FieldDecoder};
 pub use render::{
-    kinds_from_logits, render, CompositeRender, PartRender, PartSamples, Parts, PlaneSampler, Rays,
-    Render, RenderOptions, Sampling,
+    kinds_from_logits, render, render_at, CompositeRender, PartRender, PartSamples, Parts,
+    PlaneSampler, Rays, Render, RenderOptions, Sampling,
 };
 
 /// Errors of the renderer: inputs whose shapes do not fit together.

@@ -7,11 +7,15 @@ use crate::field::{
     normalise_points, query_hexaplanes, query_hexaplanes_flat, query_hexaplanes_grid_sample,
     FieldDecoder,
 };
+use crate::importance::{
+    importance_positions, uniform_positions, weights_from_tau, SegmentPositions,
+};
 use crate::kinematics::rays_in_parts;
-use crate::sampling::{intersect_boxes, stratified_samples};
+use crate::sampling::{intersect_boxes, segment_samples};
 use crate::RenderError;
 use art_core::JointKind;
 use art_model::ModelOutput;
+use burn::module::Module;
 use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
@@ -109,6 +113,19 @@ impl Parts {
         self.planes.dims()[0]
     }
 
+    /// The same parts cut from the autodiff graph (for a gradient-free pass).
+    pub fn detached(&self) -> Self {
+        Parts {
+            planes: self.planes.clone().detach(),
+            center: self.center.clone().detach(),
+            size: self.size.clone().detach(),
+            axis: self.axis.clone().detach(),
+            pivot: self.pivot.clone().detach(),
+            dynamics: self.dynamics.clone().detach(),
+            kinds: self.kinds.clone(),
+        }
+    }
+
     fn validate(&self, decoder: &FieldDecoder) -> Result<(), RenderError> {
         let [p, six, c, rh, rw] = self.planes.dims();
         let bad = |what: &str| Err(RenderError::Input(what.to_string()));
@@ -162,8 +179,14 @@ pub fn kinds_from_logits(logits: Tensor<2>) -> Vec<Option<JointKind>> {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RenderOptions {
-    /// Samples per part per ray (default 32, the tiny training preset).
+    /// Uniform samples (strata) per part per ray (default 32, the tiny
+    /// training preset).
     pub samples_per_part: usize,
+    /// Beyond the paper: importance samples per part per ray, added to the
+    /// strata where a first, gradient-free pass over them found the surface
+    /// ([`crate::importance`]); 0 renders the strata alone, as the paper
+    /// describes.
+    pub importance_samples: usize,
     /// VolSDF's `β` (object units). Training anneals `1/β` linearly; the
     /// caller passes the current value. Default 0.01.
     pub beta: f64,
@@ -205,6 +228,7 @@ impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
             samples_per_part: 32,
+            importance_samples: 0,
             beta: 0.01,
             near: 0.0,
             sampling: Sampling::Midpoint,
@@ -276,9 +300,23 @@ pub fn sample_rays(
     radius: f64,
     options: &RenderOptions,
 ) -> (Tensor<3>, Tensor<3>, Tensor<4>, Tensor<2>) {
+    let positions =
+        uniform_positions(parts.count() * rays.len(), options.samples_per_part, options.sampling);
+    sample_rays_at(parts, rays, radius, options, &positions)
+}
+
+/// [`sample_rays`] at given positions on each ray–part segment
+/// ([`crate::importance`]) instead of the uniform strata.
+pub fn sample_rays_at(
+    parts: &Parts,
+    rays: &Rays,
+    radius: f64,
+    options: &RenderOptions,
+    positions: &SegmentPositions,
+) -> (Tensor<3>, Tensor<3>, Tensor<4>, Tensor<2>) {
     let p = parts.count();
     let n = rays.len();
-    let s = options.samples_per_part;
+    let s = positions.count;
     let (o_hat, v_hat) = rays_in_parts(
         rays.origins.clone(),
         rays.directions.clone(),
@@ -295,7 +333,7 @@ pub fn sample_rays(
         parts.size.clone(),
         options.near,
     );
-    let (t, delta) = stratified_samples(t_near, t_far, hit.clone(), s, options.sampling);
+    let (t, delta) = segment_samples(t_near, t_far, hit.clone(), positions);
     let points =
         o_hat.reshape([p, n, 1, 3]) + t.clone().reshape([p, n, s, 1]) * v_hat.reshape([p, n, 1, 3]);
     (t, delta, points, hit)
@@ -324,6 +362,48 @@ pub fn render(
     rays: &Rays,
     options: &RenderOptions,
 ) -> Result<Render, RenderError> {
+    check_inputs(decoder, parts, rays, options)?;
+    let positions = if options.importance_samples > 0 {
+        importance_pass(decoder, parts, rays, options)
+    } else {
+        uniform_positions(parts.count() * rays.len(), options.samples_per_part, options.sampling)
+    };
+    Ok(render_samples(sample_parts_at(decoder, parts, rays, options, &positions), options))
+}
+
+/// [`render`] with the samples at given positions on each ray–part segment
+/// (e.g. those of an [`importance_pass`] made once), so that the render is
+/// a smooth function of its inputs (finite-difference checks).
+pub fn render_at(
+    decoder: &FieldDecoder,
+    parts: &Parts,
+    rays: &Rays,
+    options: &RenderOptions,
+    positions: &SegmentPositions,
+) -> Result<Render, RenderError> {
+    check_inputs(decoder, parts, rays, options)?;
+    if positions.pairs != parts.count() * rays.len() || positions.count == 0 {
+        return Err(RenderError::Input(format!(
+            "positions for {} ray–part pairs, the render has {}",
+            positions.pairs,
+            parts.count() * rays.len()
+        )));
+    }
+    Ok(render_samples(sample_parts_at(decoder, parts, rays, options, positions), options))
+}
+
+fn render_samples(samples: PartSamples, options: &RenderOptions) -> Render {
+    let parts_render = accumulate_parts(&samples, options.background);
+    let composite = composite(&samples, options.background);
+    Render { parts: parts_render, composite, samples }
+}
+
+fn check_inputs(
+    decoder: &FieldDecoder,
+    parts: &Parts,
+    rays: &Rays,
+    options: &RenderOptions,
+) -> Result<(), RenderError> {
     parts.validate(decoder)?;
     if rays.directions.dims() != rays.origins.dims() || rays.origins.dims()[1] != 3 {
         return Err(RenderError::Input("rays must be [N, 3] origins and directions".into()));
@@ -339,10 +419,7 @@ pub fn render(
             "plane_sampler = fused needs art-render built with the `fused` feature".into(),
         ));
     }
-    let samples = sample_parts(decoder, parts, rays, options);
-    let parts_render = accumulate_parts(&samples, options.background);
-    let composite = composite(&samples, options.background);
-    Ok(Render { parts: parts_render, composite, samples })
+    Ok(())
 }
 
 /// Stages 1–3 (rays → samples → hexa-plane features → MLPs → density).
@@ -359,10 +436,43 @@ pub fn sample_parts(
     rays: &Rays,
     options: &RenderOptions,
 ) -> PartSamples {
+    let positions =
+        uniform_positions(parts.count() * rays.len(), options.samples_per_part, options.sampling);
+    sample_parts_at(decoder, parts, rays, options, &positions)
+}
+
+/// The positions of the importance-sampled render: the strata of
+/// `options` evaluated without gradients (parts detached, decoder
+/// parameters untracked), their weights, and `options.importance_samples`
+/// more positions drawn from them ([`importance_positions`]).
+pub fn importance_pass(
+    decoder: &FieldDecoder,
+    parts: &Parts,
+    rays: &Rays,
+    options: &RenderOptions,
+) -> SegmentPositions {
+    let s = options.samples_per_part;
+    let coarse = uniform_positions(parts.count() * rays.len(), s, options.sampling);
+    let frozen = decoder.clone().no_grad();
+    let samples = sample_parts_at(&frozen, &parts.detached(), rays, options, &coarse);
+    let tau: Vec<f32> = (samples.sigma * samples.delta).into_data().iter::<f32>().collect();
+    let weights = weights_from_tau(&tau, s);
+    importance_positions(&coarse, &weights, options.importance_samples, options.sampling)
+}
+
+/// [`sample_parts`] at given positions on each ray–part segment.
+pub fn sample_parts_at(
+    decoder: &FieldDecoder,
+    parts: &Parts,
+    rays: &Rays,
+    options: &RenderOptions,
+    positions: &SegmentPositions,
+) -> PartSamples {
     let p = parts.count();
     let n = rays.len();
-    let s = options.samples_per_part;
-    let (t, delta, points, hit) = sample_rays(parts, rays, decoder.config.radius, options);
+    let s = positions.count;
+    let (t, delta, points, hit) =
+        sample_rays_at(parts, rays, decoder.config.radius, options, positions);
     let device = t.device();
     let pairs: Vec<usize> =
         if options.skip_missed && options.plane_sampler != PlaneSampler::GridSample {

@@ -3,9 +3,8 @@
 //! axis-aligned bounding box and sample 3D points along the valid ray
 //! segment").
 
-use burn::tensor::{Int, Tensor, TensorData};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use crate::importance::{uniform_positions, SegmentPositions};
+use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Where in its stratum each sample sits.
@@ -69,20 +68,29 @@ pub fn stratified_samples(
 ) -> (Tensor<3>, Tensor<3>) {
     assert!(samples > 0, "at least one sample per ray");
     let [p, n] = t_near.dims();
+    segment_samples(t_near, t_far, hit, &uniform_positions(p * n, samples, sampling))
+}
+
+/// Samples at given positions of each segment (fractions `u` of
+/// `[t_near, t_far]` `[P, N]`, each with the width of its interval; see
+/// [`crate::importance`]) → `t = t_near + u·L` and `δ = width·L` `[P, N, K]`
+/// with `L = (t_far − t_near)·hit`, differentiable in `t_near` and `t_far`;
+/// missed pairs get `t = 0`, `δ = 0`.
+pub fn segment_samples(
+    t_near: Tensor<2>,
+    t_far: Tensor<2>,
+    hit: Tensor<2>,
+    positions: &SegmentPositions,
+) -> (Tensor<3>, Tensor<3>) {
+    let [p, n] = t_near.dims();
+    let k = positions.count;
+    assert_eq!(positions.pairs, p * n, "one set of positions per ray–part pair");
     let device = t_near.device();
     let start = (t_near.clone() * hit.clone()).reshape([p, n, 1]);
-    let step = ((t_far - t_near) * hit / samples as f64).reshape([p, n, 1]);
-    let k = Tensor::<1, Int>::arange(0..samples as i64, &device).float().reshape([1, 1, samples]);
-    let position = match sampling {
-        Sampling::Midpoint => k + 0.5,
-        Sampling::Stratified { seed } => {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let u: Vec<f32> = (0..p * n * samples).map(|_| rng.random::<f32>()).collect();
-            k + Tensor::<3>::from_data(TensorData::new(u, [p, n, samples]), &device)
-        }
-    };
-    let t = start + step.clone() * position;
-    let delta = step.expand([p, n, samples]);
+    let length = ((t_far - t_near) * hit).reshape([p, n, 1]);
+    let table = |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [p, n, k]), &device);
+    let t = start + length.clone() * table(&positions.u);
+    let delta = length * table(&positions.width);
     (t, delta)
 }
 

@@ -33,6 +33,8 @@ struct Case {
     rays: Vec<Ray>,
     options: RenderOptions,
     weights: Vec<HostTensor>,
+    /// Fixed sample positions (importance-sampled once), or the strata.
+    positions: Option<art_render::importance::SegmentPositions>,
 }
 
 impl Case {
@@ -58,7 +60,24 @@ impl Case {
                 ..RenderOptions::default()
             },
             weights,
+            positions: None,
         }
+    }
+
+    /// The same case rendered at importance-sampled positions, drawn once
+    /// from the unperturbed scene and then held fixed.
+    fn with_importance_samples(mut self, extra: usize) -> Self {
+        let dev = device();
+        let options = RenderOptions { importance_samples: extra, ..self.options.clone() };
+        let positions = art_render::render::importance_pass(
+            &self.decoder.build(&dev),
+            &self.parts.build(&dev, false),
+            &rays(&self.rays, &dev),
+            &options,
+        );
+        assert_eq!(positions.count, self.options.samples_per_part + extra);
+        self.positions = Some(positions);
+        self
     }
 
     /// `L = Σ w ⊙ (composite rgb, opacity, depth, per-part rgb, opacity, depth)`.
@@ -69,8 +88,12 @@ impl Case {
     ) -> (Tensor<1>, art_render::Parts, art_render::FieldDecoder) {
         let parts = self.parts.build(device, require_grad);
         let decoder = self.decoder.build(device);
-        let out =
-            render(&decoder, &parts, &rays(&self.rays, device), &self.options).expect("render");
+        let rays = rays(&self.rays, device);
+        let out = match &self.positions {
+            None => render(&decoder, &parts, &rays, &self.options),
+            Some(p) => art_render::render_at(&decoder, &parts, &rays, &self.options, p),
+        }
+        .expect("render");
         let w = &self.weights;
         let loss = (out.composite.rgb * w[0].tensor::<2>(device)).sum()
             + (out.composite.opacity * w[1].tensor::<1>(device)).sum()
@@ -164,8 +187,11 @@ fn indices(grad: &[f64], rng: &mut ChaCha8Rng) -> Vec<usize> {
 /// Central differences (step 1e-5, `f64`) against one backward pass, for
 /// every input tensor, through the given plane sampler.
 fn check_finite_differences(sampler: PlaneSampler) {
+    check_case(Case::new(21), sampler);
+}
+
+fn check_case(mut case: Case, sampler: PlaneSampler) {
     let _ = device();
-    let mut case = Case::new(21);
     case.options.plane_sampler = sampler;
     let h = 1e-5;
     let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -200,6 +226,13 @@ fn check_finite_differences(sampler: PlaneSampler) {
 #[test]
 fn finite_differences_match_autodiff_for_every_input() {
     check_finite_differences(PlaneSampler::Gather);
+}
+
+/// The render at importance-sampled positions (held fixed: they are
+/// constants of the backward) is differentiated exactly as the strata are.
+#[test]
+fn finite_differences_match_autodiff_at_importance_samples() {
+    check_case(Case::new(21).with_importance_samples(12), PlaneSampler::Gather);
 }
 
 #[test]

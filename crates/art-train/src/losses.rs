@@ -42,6 +42,11 @@ pub struct LossWeights {
     /// the model has the limit output (beyond the paper).
     #[serde(default = "one")]
     pub limit: f64,
+    /// Eikonal term `(‖∇s‖ − 1)²` at random points of every part's box
+    /// (0.1; beyond the paper, after IDR/NeuS; see [`eikonal_loss`]); 0
+    /// (off) in configurations written before it existed.
+    #[serde(default)]
+    pub eikonal: f64,
 }
 
 fn one() -> f64 {
@@ -50,7 +55,7 @@ fn one() -> f64 {
 
 impl LossWeights {
     /// Sets one weight by name (`rgb`, `mask`, `lpips`, `motion`, `bbox`, `giou`,
-    /// `axis`, `pivot`, `dynamics`, `existence`, `limit`).
+    /// `axis`, `pivot`, `dynamics`, `existence`, `limit`, `eikonal`).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), String> {
         if !value.is_finite() || value < 0.0 {
             return Err(format!("loss weight `{name}`: {value} is not a finite value ≥ 0"));
@@ -67,6 +72,7 @@ impl LossWeights {
             "dynamics" => &mut self.dynamics,
             "existence" => &mut self.existence,
             "limit" => &mut self.limit,
+            "eikonal" => &mut self.eikonal,
             other => return Err(format!("unknown loss weight `{other}`")),
         };
         *slot = value;
@@ -88,6 +94,7 @@ impl Default for LossWeights {
             dynamics: 1.0,
             existence: 0.1,
             limit: 1.0,
+            eikonal: 0.1,
         }
     }
 }
@@ -296,6 +303,34 @@ pub fn binary_cross_entropy(logits: Tensor<1>, target: &[f32], device: &Device) 
     l.mean().reshape([1])
 }
 
+/// The eikonal loss (beyond the paper; IDR, NeuS): `mean (‖∇s(x)‖ − 1)²`
+/// over `points_per_part` points drawn uniformly in each part's box
+/// (`center`, `size` `[P, 3]`, taken as constants: the term shapes the
+/// field, not the box), with `∇s` by central differences of step `h`
+/// ([`FieldDecoder::sdf_gradient`]). Without it the "SDF" need not be a
+/// distance, and the sharpness of the density, `β` divided by the SDF's
+/// slope, differs from point to point.
+pub fn eikonal_loss(
+    decoder: &art_render::FieldDecoder,
+    planes: Tensor<5>,
+    center: Tensor<2>,
+    size: Tensor<2>,
+    points_per_part: usize,
+    h: f64,
+    rng: &mut impl rand::Rng,
+) -> Tensor<1> {
+    let [p, _] = center.dims();
+    let device = center.device();
+    let m = points_per_part.max(1);
+    let unit: Vec<f32> = (0..p * m * 3).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+    let unit = Tensor::<3>::from_data(burn::tensor::TensorData::new(unit, [p, m, 3]), &device);
+    let (center, size) = (center.detach(), size.detach());
+    let points = center.clone().reshape([p, 1, 3]) + unit * (size.clone().reshape([p, 1, 3]) * 0.5);
+    let grad = decoder.sdf_gradient(planes, center, size, points, h);
+    let norm = (grad.square().sum_dim(2) + 1e-12).sqrt();
+    (norm - 1.0).square().mean().reshape([1])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,5 +400,45 @@ mod tests {
                 g[k]
             );
         }
+    }
+
+    /// With the field MLPs at zero the SDF is the prior `‖x − c‖ − 0.1r`,
+    /// a true distance, and the eikonal term vanishes; a random field is
+    /// not one, is penalised, and the term's gradient reaches its planes.
+    #[test]
+    fn eikonal_term_vanishes_for_a_distance_only() {
+        use burn::nn::{Initializer, LinearConfig};
+        use burn::tensor::Distribution;
+        use rand::SeedableRng;
+        let dev = burn::tensor::Device::flex().autodiff();
+        dev.seed(2);
+        let cfg = art_render::FieldConfig { plane_channels: 4, hidden: 8, ..Default::default() };
+        let zero = |i: usize, o: usize| {
+            LinearConfig::new(i, o).with_initializer(Initializer::Zeros).init(&dev)
+        };
+        let (f, h) = (cfg.feature_width(), cfg.hidden);
+        let prior_only = art_render::FieldDecoder {
+            sdf_hidden: zero(f, h),
+            sdf_out: zero(h, 1),
+            rgb_hidden: zero(f, h),
+            rgb_out: zero(h, 3),
+            config: cfg.clone(),
+        };
+        let center = Tensor::<2>::from_floats([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1]], &dev);
+        let size = Tensor::<2>::from_floats([[0.8, 0.6, 0.4], [0.3, 0.5, 0.2]], &dev);
+        let planes = Tensor::<5>::random([2, 6, 4, 4, 4], Distribution::Normal(0.0, 1.0), &dev)
+            .require_grad();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut loss = |d: &art_render::FieldDecoder| {
+            eikonal_loss(d, planes.clone(), center.clone(), size.clone(), 200, 1e-3, &mut rng)
+        };
+        let l = loss(&prior_only).into_scalar::<f32>();
+        assert!(l < 1e-3, "eikonal loss of the prior sphere: {l}");
+        let random = loss(&cfg.init(&dev));
+        let grads = random.clone().backward();
+        let l = random.into_scalar::<f32>();
+        assert!(l > 1e-2, "a random field passes as a distance: {l}");
+        let g = planes.grad(&grads).expect("plane gradient").abs().sum().into_scalar::<f32>();
+        assert!(g > 0.0, "no gradient reaches the planes");
     }
 }

@@ -57,6 +57,13 @@ fn default_lpips_crop() -> usize {
     32
 }
 
+/// Points per part and step of the eikonal term, uniform in the box.
+const EIKONAL_POINTS: usize = 256;
+
+/// Central-difference step of the eikonal term's gradient (object units):
+/// about a third of a texel of a 32² plane over a unit box.
+const EIKONAL_STEP: f64 = 0.01;
+
 /// Decoded samples kept in memory by the loader (≈ 2 MB each at the tiny
 /// preset's resolutions).
 const CACHE_BUDGET: usize = 3000;
@@ -94,8 +101,18 @@ pub struct TrainConfig {
     pub batch: usize,
     /// Random rays per state and object for the rendering losses.
     pub rays_per_state: usize,
-    /// Samples per part along each ray.
+    /// Share of each state's random rays drawn among the pixels that some
+    /// part covers (the rest: among all pixels); 0 in configurations
+    /// written before it existed (all rays uniform over the views).
+    #[serde(default)]
+    pub foreground_rays: f64,
+    /// Uniform samples (strata) per part along each ray.
     pub samples_per_part: usize,
+    /// Importance samples per part along each ray, beyond the paper
+    /// (`RenderOptions::importance_samples`); 0 in configurations written
+    /// before they existed.
+    #[serde(default)]
+    pub importance_samples: usize,
     /// Peak learning rate.
     pub lr: f64,
     /// Linear warm-up steps, then cosine decay to `lr · min_lr_fraction`.
@@ -149,7 +166,9 @@ impl TrainConfig {
             steps,
             batch: 2,
             rays_per_state: 512,
+            foreground_rays: 0.8,
             samples_per_part: 32,
+            importance_samples: 32,
             lr: 4e-4,
             warmup: (steps / 20).clamp(1, 500),
             min_lr_fraction: 0.05,
@@ -178,6 +197,23 @@ impl TrainConfig {
         let p = ((step - self.warmup) as f64 / span).min(1.0);
         let min = self.lr * self.min_lr_fraction;
         min + (self.lr - min) * 0.5 * (1.0 + (std::f64::consts::PI * p).cos())
+    }
+
+    /// How the run renders at `step` (its samples and `β`) on `background`.
+    pub fn render_options(
+        &self,
+        step: usize,
+        background: [f32; 3],
+        sampling: art_render::Sampling,
+    ) -> RenderOptions {
+        RenderOptions {
+            samples_per_part: self.samples_per_part,
+            importance_samples: self.importance_samples,
+            beta: self.beta_at(step),
+            background,
+            sampling,
+            ..Default::default()
+        }
     }
 
     /// `β` at `step`: `1/β` linear from start to end over the run.
@@ -213,6 +249,9 @@ pub struct StepMetrics {
     /// Upper-limit MSE (0 without the limit output).
     #[serde(default)]
     pub limit: f32,
+    /// Eikonal term (0 when its weight is 0).
+    #[serde(default)]
+    pub eikonal: f32,
     /// Per-part LPIPS of the step's crop (0 when the loss is off).
     #[serde(default)]
     pub lpips: f32,
@@ -258,12 +297,17 @@ struct RayBatch {
 
 /// Random rays of state `t`: `n` (view, pixel) picks among the state's
 /// supervision views at `1/factor` resolution; targets are the per-part
-/// images box-filtered over each `factor × factor` block.
+/// images box-filtered over each `factor × factor` block. A share
+/// `foreground` of the picks (rounded) is drawn among the blocks that some
+/// part covers, the rest among all blocks: the rendering losses then see
+/// the object, not mostly the background (beyond the paper, which does not
+/// say how its rays are drawn).
 fn pick_rays(
     sample: &TrainSample,
     t: usize,
     n: usize,
     factor: usize,
+    foreground: f64,
     rng: &mut ChaCha8Rng,
 ) -> Option<RayBatch> {
     let views: Vec<&SupervisionView> = sample.supervision.iter().filter(|v| v.state == t).collect();
@@ -272,15 +316,48 @@ fn pick_rays(
     }
     let p = sample.parts;
     let bg = sample.background;
+    // (view, block x, block y) of every block with any part in it
+    let covered: Vec<(usize, usize, usize)> = if foreground > 0.0 {
+        let mut list = vec![];
+        for (vi, v) in views.iter().enumerate() {
+            let (bw, bh) = ((v.width / factor).max(1), (v.height / factor).max(1));
+            for by in 0..bh {
+                for bx in 0..bw {
+                    let any = (0..factor * factor).any(|d| {
+                        let (x, y) = (bx * factor + d % factor, by * factor + d / factor);
+                        x < v.width
+                            && y < v.height
+                            && v.parts.iter().any(|part| part[y * v.width + x][3] > 0.0)
+                    });
+                    if any {
+                        list.push((vi, bx, by));
+                    }
+                }
+            }
+        }
+        list
+    } else {
+        vec![]
+    };
+    let n_fg = if covered.is_empty() {
+        0
+    } else {
+        (foreground.clamp(0.0, 1.0) * n as f64).round() as usize
+    };
     let mut out = RayBatch {
         rays: Vec::with_capacity(n),
         rgb: vec![Vec::with_capacity(n); p],
         alpha: vec![Vec::with_capacity(n); p],
     };
-    for _ in 0..n {
-        let v = views[rng.random_range(0..views.len())];
-        let (bw, bh) = ((v.width / factor).max(1), (v.height / factor).max(1));
-        let (bx, by) = (rng.random_range(0..bw), rng.random_range(0..bh));
+    for i in 0..n {
+        let (v, bx, by) = if i < n_fg {
+            let (vi, bx, by) = covered[rng.random_range(0..covered.len())];
+            (views[vi], bx, by)
+        } else {
+            let v = views[rng.random_range(0..views.len())];
+            let (bw, bh) = ((v.width / factor).max(1), (v.height / factor).max(1));
+            (v, rng.random_range(0..bw), rng.random_range(0..bh))
+        };
         let (px, py) = ((bx as f64 + 0.5) * factor as f64, (by as f64 + 0.5) * factor as f64);
         out.rays.push(v.camera.ray_through(px, py));
         for k in 0..p {
@@ -443,17 +520,16 @@ fn object_losses(
     // Rendering losses, per part, on random rays of every state.
     let factor = if (step as f64) < cfg.low_res_fraction * cfg.steps as f64 { 2 } else { 1 };
     let kinds = joint_kinds(sample);
-    let options = RenderOptions {
-        samples_per_part: cfg.samples_per_part,
-        beta: cfg.beta_at(step),
-        background: sample.background,
-        sampling: art_render::Sampling::Stratified { seed: rng.random() },
-        ..Default::default()
-    };
+    let sampling = art_render::Sampling::Stratified { seed: rng.random() };
+    let options = cfg.render_options(step, sample.background, sampling);
     let (mut rgb_loss, mut mask_loss) = (zero(), zero());
     let mut states = 0usize;
     for t in 0..mcfg.states {
-        let Some(batch) = pick_rays(sample, t, cfg.rays_per_state, factor, rng) else { continue };
+        let Some(batch) =
+            pick_rays(sample, t, cfg.rays_per_state, factor, cfg.foreground_rays, rng)
+        else {
+            continue;
+        };
         let n = batch.rays.len();
         let parts = Parts::from_model_output(&out, t, kinds.clone())?;
         let r = render(&net.decoder, &parts, &Rays::from_core(&batch.rays, device), &options)?;
@@ -480,6 +556,19 @@ fn object_losses(
         }
         _ => zero(),
     };
+    let eikonal = if w.eikonal > 0.0 {
+        crate::losses::eikonal_loss(
+            &net.decoder,
+            out.planes.clone(),
+            out.articulation.center.clone(),
+            out.articulation.size.clone(),
+            EIKONAL_POINTS,
+            EIKONAL_STEP,
+            rng,
+        )
+    } else {
+        zero()
+    };
     sync(device)?;
     split.render = clock.elapsed().as_secs_f64();
     let clock = std::time::Instant::now();
@@ -493,7 +582,8 @@ fn object_losses(
         + mask_loss.clone() * w.mask
         + lpips_loss.clone() * w.lpips
         + a.weighted(w)
-        + existence.clone() * w.existence;
+        + existence.clone() * w.existence
+        + eikonal.clone() * w.eikonal;
     let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
     let rgb_mse = scalar(&rgb_loss);
     let metrics = StepMetrics {
@@ -509,6 +599,7 @@ fn object_losses(
         dynamics: scalar(&a.dynamics),
         existence: scalar(&existence),
         limit: scalar(&a.limit),
+        eikonal: scalar(&eikonal),
         lpips: scalar(&lpips_loss),
         psnr: -10.0 * rgb_mse.max(1e-10).log10(),
         articulation_error: articulation_error(&out, sample),
@@ -600,6 +691,25 @@ impl Trainer {
         init: Option<&Path>,
         device: Device,
     ) -> Result<Self, TrainError> {
+        let mut cfg = cfg;
+        let ckpt = run.join("checkpoint");
+        let resuming = resume && ckpt.join("state.json").is_file();
+        if resuming {
+            // A run keeps the network it started with: a preset whose
+            // defaults changed since (e.g. `tiny` gaining `plane_refine`)
+            // continues with the architecture its checkpoint was made with.
+            let saved = art_model::checkpoint::load_config(&ckpt.join("model.safetensors"))?;
+            if saved.preset != cfg.model.preset {
+                return Err(ck_err(
+                    &ckpt,
+                    format!(
+                        "checkpoint is of preset `{}`, the run's is `{}`",
+                        saved.preset, cfg.model.preset
+                    ),
+                ));
+            }
+            cfg.model = saved;
+        }
         cfg.model.validate().map_err(TrainError::Invalid)?;
         let samples = sample_dirs(data)?;
         if samples.is_empty() {
@@ -649,8 +759,7 @@ impl Trainer {
             val_loaded: None,
             lpips,
         };
-        let ckpt = run.join("checkpoint");
-        if resume && ckpt.join("state.json").is_file() {
+        if resuming {
             t.load_checkpoint(&ckpt)?;
         } else if let Some(init) = init {
             let mut store = SafetensorsStore::from_file(init).allow_partial(false);
@@ -877,6 +986,7 @@ fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainErr
         plane_grid: 1,
         plane_upsample: 1,
         plane_channels: 1,
+        plane_refine: 0,
         image_size: 8,
         ..cfg.model.clone()
     };
@@ -891,7 +1001,7 @@ fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainErr
 impl StepMetrics {
     /// The per-object values that a batch averages, in one list (so adding a
     /// metric means adding it here once).
-    fn averaged_mut(&mut self) -> [&mut f32; 15] {
+    fn averaged_mut(&mut self) -> [&mut f32; 16] {
         [
             &mut self.loss,
             &mut self.rgb,
@@ -904,6 +1014,7 @@ impl StepMetrics {
             &mut self.dynamics,
             &mut self.existence,
             &mut self.limit,
+            &mut self.eikonal,
             &mut self.lpips,
             &mut self.psnr,
             &mut self.articulation_error,

@@ -6,7 +6,7 @@
 use crate::data::TrainSample;
 use crate::train::{joint_kinds, TrainConfig, TrainError, Trainable};
 use art_core::formats::capture::Capture;
-use art_render::{render, Parts, Rays, RenderOptions};
+use art_render::{render, Parts, Rays, Sampling};
 use burn::module::Module;
 use burn::tensor::Tensor;
 use std::path::Path;
@@ -31,12 +31,7 @@ pub fn write_validation_grid(
     let p = sample.parts;
     let out = net.model.forward(&sample.views, p)?;
     let device = net.model.slots.device();
-    let options = RenderOptions {
-        samples_per_part: cfg.samples_per_part,
-        beta: cfg.beta_at(step),
-        background: sample.background,
-        ..Default::default()
-    };
+    let options = cfg.render_options(step, sample.background, Sampling::Midpoint);
     let capture = Capture::read(&sample.dir)?;
     let states = net.model.config.states;
     let mut rows: Vec<Vec<Vec<[f32; 3]>>> = Vec::new(); // [state][tile][pixel]
@@ -104,4 +99,48 @@ pub fn write_validation_grid(
         .map_err(|source| art_core::Error::Image { path: path.to_path_buf(), source })?;
     art_core::atomic::write_file(path, &png)?;
     Ok(())
+}
+
+/// Per-part PSNR (dB) of `sample`'s training views, every pixel of every
+/// supervision view: each part rendered alone by the network as it is,
+/// against its per-part image on the background (the training loss's
+/// targets, without its random choice of rays), the squared error averaged
+/// over parts, pixels and channels. Samples at stratum midpoints.
+pub fn training_view_psnr(
+    net: &Trainable,
+    sample: &TrainSample,
+    cfg: &TrainConfig,
+) -> Result<f64, TrainError> {
+    let net = net.valid();
+    let p = sample.parts;
+    let out = net.model.forward(&sample.views, p)?;
+    let device = net.model.slots.device();
+    let options = cfg.render_options(cfg.steps, sample.background, Sampling::Midpoint);
+    let bg = sample.background;
+    let (mut sse, mut count) = (0.0f64, 0usize);
+    for view in &sample.supervision {
+        let (w, h) = (view.width, view.height);
+        let rays: Vec<art_core::Ray> = (0..w * h)
+            .map(|i| view.camera.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
+            .collect();
+        let parts = Parts::from_model_output(&out, view.state, joint_kinds(sample))?;
+        for (c, chunk) in rays.chunks(CHUNK).enumerate() {
+            let r = render(&net.decoder, &parts, &Rays::from_core(chunk, &device), &options)?;
+            let n = chunk.len();
+            let rgb = to_rows(r.parts.rgb);
+            for k in 0..p {
+                for i in 0..n {
+                    let px = view.parts[k][c * CHUNK + i];
+                    for ch in 0..3 {
+                        let truth = px[ch] * px[3] + bg[ch] * (1.0 - px[3]);
+                        let d = (rgb[3 * (k * n + i) + ch] - truth) as f64;
+                        sse += d * d;
+                        count += 1;
+                    }
+                }
+            }
+        }
+    }
+    let mse = sse / count.max(1) as f64;
+    Ok(-10.0 * mse.max(1e-10).log10())
 }

@@ -11,9 +11,9 @@ use burn::module::Module;
 use burn::tensor::Device;
 use std::path::Path;
 
-fn one_object(dir: &Path) {
+fn one_object(dir: &Path, category: Category) {
     let spec = DatasetSpec {
-        categories: vec![Category::Microwave],
+        categories: vec![category],
         count: 1,
         seed: 0,
         split: Split::Train,
@@ -39,39 +39,50 @@ fn config(steps: usize) -> TrainConfig {
     cfg
 }
 
-fn run(cfg: TrainConfig, data: &Path, out: &Path) -> Vec<StepMetrics> {
-    let mut t =
-        Trainer::new(cfg, data, out, false, None, Device::flex().autodiff()).expect("trainer");
-    let mut log = vec![];
-    t.run(&mut |m| log.push(m.clone())).expect("run");
-    log
-}
-
 fn mean(v: &[StepMetrics], f: impl Fn(&StepMetrics) -> f32) -> f32 {
     v.iter().map(f).sum::<f32>() / v.len() as f32
 }
 
+/// Trains `cfg` on the object in `data`; returns the step metrics and the
+/// per-part PSNR of the trained network on every pixel of the object's
+/// training views.
+fn run_and_score(cfg: TrainConfig, data: &Path, out: &Path) -> (Vec<StepMetrics>, f64) {
+    let mut t =
+        Trainer::new(cfg, data, out, false, None, Device::flex().autodiff()).expect("trainer");
+    let mut log = vec![];
+    t.run(&mut |m| log.push(m.clone())).expect("run");
+    let dir = art_train::data::sample_dirs(data).expect("samples").remove(0);
+    let sample = art_train::data::load_sample(&dir, &t.cfg.model).expect("sample");
+    let psnr = art_train::val::training_view_psnr(&t.net, &sample, &t.cfg).expect("psnr");
+    (log, psnr)
+}
+
+/// The short version of the overfit benchmark (`cargo bench -p art-bench
+/// --bench overfit`, docs/experiments.md): on the training defaults, 300
+/// steps on one object fit its training views to ≥ 22 dB of per-part PSNR
+/// (every pixel, each part alone); with the renderer's gradients cut they
+/// do not, so the fit comes from the rendering losses.
 #[test]
-fn overfitting_one_object_raises_psnr_and_lowers_articulation_error() {
+fn overfitting_one_object_fits_its_views_and_lowers_articulation_error() {
     let root = tempfile::tempdir().expect("tmp");
     let data = root.path().join("data");
-    one_object(&data);
-    let steps = 160;
-    let log = run(config(steps), &data, &root.path().join("run"));
-    let (first, last) = (&log[..10], &log[steps - 10..]);
-    let gain = mean(last, |m| m.psnr) - mean(first, |m| m.psnr);
-    let err_ratio = mean(last, |m| m.articulation_error) / mean(first, |m| m.articulation_error);
-    eprintln!("PSNR gain {gain:.2} dB, articulation error ratio {err_ratio:.3}");
-    assert!(gain >= 6.0, "per-part PSNR rose by only {gain:.2} dB");
+    one_object(&data, Category::Dishwasher); // the benchmark's object
+    let steps = 300;
+    let (log, psnr) = run_and_score(config(steps), &data, &root.path().join("run"));
+    let err_ratio = mean(&log[steps - 10..], |m| m.articulation_error)
+        / mean(&log[..10], |m| m.articulation_error);
+    eprintln!(
+        "per-part PSNR on the training views {psnr:.2} dB, articulation error ratio {err_ratio:.3}"
+    );
+    assert!(psnr >= 22.0, "per-part PSNR on the training views is {psnr:.2} dB");
     assert!(err_ratio <= 0.5, "articulation error fell only to {err_ratio:.3} of its start");
 
-    // The control: with the renderer's gradients cut, PSNR does not rise so.
+    // The control: with the renderer's gradients cut, the views do not fit.
     let mut cut = config(steps);
     cut.cut_render_gradients = true;
-    let log = run(cut, &data, &root.path().join("cut"));
-    let gain_cut = mean(&log[steps - 10..], |m| m.psnr) - mean(&log[..10], |m| m.psnr);
-    eprintln!("with cut render gradients: PSNR gain {gain_cut:.2} dB");
-    assert!(gain_cut < 6.0, "PSNR rose {gain_cut:.2} dB without render gradients");
+    let (_, psnr_cut) = run_and_score(cut, &data, &root.path().join("cut"));
+    eprintln!("with cut render gradients: {psnr_cut:.2} dB");
+    assert!(psnr_cut < psnr - 5.0, "{psnr_cut:.2} dB without render gradients");
 }
 
 fn parameters(t: &Trainer) -> Vec<f32> {
@@ -98,7 +109,7 @@ fn float_values<M: Module>(m: &M) -> Vec<f32> {
 fn a_resumed_run_reaches_the_same_parameters() {
     let root = tempfile::tempdir().expect("tmp");
     let data = root.path().join("data");
-    one_object(&data);
+    one_object(&data, Category::Microwave);
     let steps = 6;
     let dev = || Device::flex().autodiff();
     let straight_dir = root.path().join("straight");
