@@ -327,3 +327,38 @@ fn tensor_ray_transform_equals_core_kinematics() {
     }
     assert!(worst < 1e-12, "max difference {worst:e}");
 }
+
+/// The gradient-free pass of importance sampling leaves the graph alone:
+/// `render` with importance samples gives the decoder and the parts the
+/// same gradients as `render_at` at the same positions, drawn with another
+/// copy of the decoder that the differentiated render never sees.
+#[test]
+fn importance_pass_leaves_the_gradients_alone() {
+    let _ = device();
+    let case = Case::new(21);
+    let options = RenderOptions { importance_samples: 12, ..case.options.clone() };
+    let ad = device().autodiff();
+    let grads = |separate_pass: bool| {
+        let parts = case.parts.build(&ad, true);
+        let decoder = case.decoder.build(&ad);
+        let rays = rays(&case.rays, &ad);
+        let out = if separate_pass {
+            let positions = art_render::render::importance_pass(
+                &case.decoder.build(&ad),
+                &case.parts.build(&ad, false),
+                &rays,
+                &options,
+            );
+            art_render::render_at(&decoder, &parts, &rays, &options, &positions)
+        } else {
+            render(&decoder, &parts, &rays, &options)
+        }
+        .expect("render");
+        let g = (out.composite.rgb.sum() + out.parts.opacity.sum()).backward();
+        let weight = decoder.sdf_hidden.weight.val().grad(&g).expect("decoder gradient");
+        (to_vec(weight), to_vec(parts.planes.grad(&g).expect("plane gradient")))
+    };
+    let (a, b) = (grads(false), grads(true));
+    assert!(a.0.iter().any(|&x| x != 0.0), "the decoder gets no gradient");
+    assert_eq!(a, b);
+}
