@@ -5,15 +5,14 @@
 //!
 //! ```text
 //! cargo bench -p art-bench --bench overfit -- [--all] [--steps N]
-//!     [--set key=value ...] [--out DIR] [--resume] [--field-importance K]
+//!     [--set key=value ...] [--out DIR] [--resume]
 //!     [--no-lpips]
 //! ```
 //!
 //! `--set` changes the run's `train.json` (e.g. `--set inv_beta_end=100`,
 //! `--set field.hidden=128`): the ablations of docs/experiments.md.
-//! `--resume` continues (or, when finished, only scores) the run in OUT;
-//! `--field-importance K` adds K importance samples to the novel-view field
-//! renders. Prints a progress line every 100 steps and the report (also
+//! `--resume` continues (or, when finished, only scores) the run in OUT.
+//! Prints a progress line every 100 steps and the report (also
 //! written as JSON to `OUT/report.json`; OUT defaults to a temporary
 //! folder).
 
@@ -29,7 +28,7 @@ fn main() {
 fn run() -> Result<(), String> {
     let mut args = std::env::args().skip(1);
     let (mut all, mut steps, mut sets, mut out, mut lpips) = (false, 1500, vec![], None, true);
-    let (mut resume, mut importance) = (false, None);
+    let mut resume = false;
     while let Some(a) = args.next() {
         let mut value = |name: &str| args.next().ok_or(format!("{name} needs a value"));
         match a.as_str() {
@@ -39,16 +38,9 @@ fn run() -> Result<(), String> {
             "--out" => out = Some(std::path::PathBuf::from(value("--out")?)),
             "--no-lpips" => lpips = false,
             "--resume" => resume = true,
-            "--field-importance" => {
-                importance = Some(
-                    value("--field-importance")?
-                        .parse::<usize>()
-                        .map_err(|e| format!("--field-importance: {e}"))?,
-                )
-            }
             "--bench" => {} // passed by `cargo bench`
             "--help" | "-h" => {
-                println!("cargo bench -p art-bench --bench overfit -- [--all] [--steps N] [--set key=value ...] [--out DIR] [--resume] [--field-importance K] [--no-lpips]");
+                println!("cargo bench -p art-bench --bench overfit -- [--all] [--steps N] [--set key=value ...] [--out DIR] [--resume] [--no-lpips]");
                 return Ok(());
             }
             other => return Err(format!("unknown argument `{other}`")),
@@ -57,9 +49,6 @@ fn run() -> Result<(), String> {
     let mut spec = OverfitSpec::new(all, steps);
     spec.overrides = sets;
     spec.resume = resume;
-    if let Some(k) = importance {
-        spec.field_render.importance_samples = k;
-    }
     let tmp = tempfile::tempdir().map_err(|e| e.to_string())?;
     let root = out.unwrap_or_else(|| tmp.path().to_path_buf());
     let hook = if lpips { Some(lpips_on(&art_model::default_device())?) } else { None };

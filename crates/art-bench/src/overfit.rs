@@ -58,8 +58,6 @@ pub struct OverfitSpec {
     pub seed: u64,
     /// Continue (or only score) the run already in the output folder.
     pub resume: bool,
-    /// How the field renders of the novel views are made.
-    pub field_render: FieldRenderOptions,
 }
 
 impl OverfitSpec {
@@ -75,7 +73,6 @@ impl OverfitSpec {
             overrides: vec![],
             seed: 0,
             resume: false,
-            field_render: FieldRenderOptions::default(),
         }
     }
 }
@@ -236,8 +233,7 @@ pub fn run_overfit(
         .map_err(|e| OverfitError::Recon { path: run.clone(), message: e.to_string() })?;
     let mut objects = vec![];
     for (sample, &view) in samples.iter().zip(&view_psnr) {
-        let mut scores =
-            score_object(sample, &weights, &root.join("recon"), &spec.field_render, lpips.clone())?;
+        let mut scores = score_object(sample, &weights, &root.join("recon"), lpips.clone())?;
         scores.train_view_psnr = view;
         objects.push(scores);
     }
@@ -256,7 +252,6 @@ pub fn score_object(
     sample: &Path,
     weights: &art_recon::Weights,
     recon_root: &Path,
-    field_render: &FieldRenderOptions,
     lpips: Option<LpipsHook>,
 ) -> Result<ObjectScores, OverfitError> {
     let name = sample.file_name().map_or("sample".into(), |n| n.to_string_lossy().to_string());
@@ -299,9 +294,14 @@ pub fn score_object(
         let values = rec.object.values_at_state(frame.state);
         let parts = art_recon::field_parts(&field, &rec.object, &values)
             .map_err(|e| eval_err(e.to_string()))?;
-        let img =
-            art_recon::render_field(&field, &parts, &frame.camera, novel.background, field_render)
-                .map_err(|e| eval_err(e.to_string()))?;
+        let img = art_recon::render_field(
+            &field,
+            &parts,
+            &frame.camera,
+            novel.background,
+            &FieldRenderOptions::default(),
+        )
+        .map_err(|e| eval_err(e.to_string()))?;
         let reference = novel.load_image(i).map_err(|e| eval_err(e.to_string()))?;
         let (mut inter, mut union) = (0usize, 0usize);
         for (&a, &m) in img.opacity.iter().zip(&truth.alpha) {

@@ -643,9 +643,6 @@ pub struct FieldRenderOptions {
     /// Samples per part per ray (default 64: against 128, half the colour
     /// error of 32, at twice its cost).
     pub samples_per_part: usize,
-    /// Importance samples per part per ray added where a gradient-free pass
-    /// over the uniform ones found the surface (`art_render::importance`).
-    pub importance_samples: usize,
     /// VolSDF's `β` (default 0.005, where training's annealing ends).
     pub beta: f64,
     /// Rays per renderer call, so memory stays bounded (default 1024: at
@@ -656,7 +653,7 @@ pub struct FieldRenderOptions {
 
 impl Default for FieldRenderOptions {
     fn default() -> Self {
-        FieldRenderOptions { samples_per_part: 64, importance_samples: 0, beta: 0.005, chunk: 1024 }
+        FieldRenderOptions { samples_per_part: 64, beta: 0.005, chunk: 1024 }
     }
 }
 
@@ -735,7 +732,6 @@ pub fn render_field(
     let device = field.planes.device();
     let options = art_render::RenderOptions {
         samples_per_part: opts.samples_per_part,
-        importance_samples: opts.importance_samples,
         beta: opts.beta,
         background,
         ..Default::default()

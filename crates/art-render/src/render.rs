@@ -368,7 +368,7 @@ pub fn render(
     } else {
         uniform_positions(parts.count() * rays.len(), options.samples_per_part, options.sampling)
     };
-    Ok(render_samples(sample_parts_at(decoder, parts, rays, options, &positions), options))
+    Ok(render_samples(sample_parts(decoder, parts, rays, options, &positions), options))
 }
 
 /// [`render`] with the samples at given positions on each ray–part segment
@@ -389,7 +389,7 @@ pub fn render_at(
             parts.count() * rays.len()
         )));
     }
-    Ok(render_samples(sample_parts_at(decoder, parts, rays, options, positions), options))
+    Ok(render_samples(sample_parts(decoder, parts, rays, options, positions), options))
 }
 
 fn render_samples(samples: PartSamples, options: &RenderOptions) -> Render {
@@ -422,7 +422,9 @@ fn check_inputs(
     Ok(())
 }
 
-/// Stages 1–3 (rays → samples → hexa-plane features → MLPs → density).
+/// Stages 1–3 (rays → samples → hexa-plane features → MLPs → density), at
+/// `positions` on each ray–part segment (the strata, or those of an
+/// [`importance_pass`]).
 ///
 /// With `options.skip_missed` (the default) the field is evaluated only for
 /// the ray–part pairs that meet the part's box: their samples are gathered
@@ -431,37 +433,6 @@ fn check_inputs(
 /// with zeros elsewhere. Missed pairs have `δ = 0`, so this changes no
 /// render (tested), only the cost.
 pub fn sample_parts(
-    decoder: &FieldDecoder,
-    parts: &Parts,
-    rays: &Rays,
-    options: &RenderOptions,
-) -> PartSamples {
-    let positions =
-        uniform_positions(parts.count() * rays.len(), options.samples_per_part, options.sampling);
-    sample_parts_at(decoder, parts, rays, options, &positions)
-}
-
-/// The positions of the importance-sampled render: the strata of
-/// `options` evaluated without gradients (parts detached, decoder
-/// parameters untracked), their weights, and `options.importance_samples`
-/// more positions drawn from them ([`importance_positions`]).
-pub fn importance_pass(
-    decoder: &FieldDecoder,
-    parts: &Parts,
-    rays: &Rays,
-    options: &RenderOptions,
-) -> SegmentPositions {
-    let s = options.samples_per_part;
-    let coarse = uniform_positions(parts.count() * rays.len(), s, options.sampling);
-    let frozen = decoder.clone().no_grad();
-    let samples = sample_parts_at(&frozen, &parts.detached(), rays, options, &coarse);
-    let tau: Vec<f32> = (samples.sigma * samples.delta).into_data().iter::<f32>().collect();
-    let weights = weights_from_tau(&tau, s);
-    importance_positions(&coarse, &weights, options.importance_samples, options.sampling)
-}
-
-/// [`sample_parts`] at given positions on each ray–part segment.
-pub fn sample_parts_at(
     decoder: &FieldDecoder,
     parts: &Parts,
     rays: &Rays,
@@ -532,6 +503,25 @@ pub fn sample_parts_at(
     };
     // density of missed pairs is irrelevant: their δ is 0
     PartSamples { t, delta, points, sigma: density(sdf.clone(), options.beta), sdf, rgb, hit }
+}
+
+/// The positions of the importance-sampled render: the strata of
+/// `options` evaluated without gradients (parts detached, decoder
+/// parameters untracked), their weights, and `options.importance_samples`
+/// more positions drawn from them ([`importance_positions`]).
+pub fn importance_pass(
+    decoder: &FieldDecoder,
+    parts: &Parts,
+    rays: &Rays,
+    options: &RenderOptions,
+) -> SegmentPositions {
+    let s = options.samples_per_part;
+    let coarse = uniform_positions(parts.count() * rays.len(), s, options.sampling);
+    let frozen = decoder.clone().no_grad();
+    let samples = sample_parts(&frozen, &parts.detached(), rays, options, &coarse);
+    let tau: Vec<f32> = (samples.sigma * samples.delta).into_data().iter::<f32>().collect();
+    let weights = weights_from_tau(&tau, s);
+    importance_positions(&coarse, &weights, options.importance_samples, options.sampling)
 }
 
 #[cfg(feature = "fused")]

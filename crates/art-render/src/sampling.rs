@@ -3,7 +3,7 @@
 //! axis-aligned bounding box and sample 3D points along the valid ray
 //! segment").
 
-use crate::importance::{uniform_positions, SegmentPositions};
+use crate::importance::SegmentPositions;
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
@@ -54,28 +54,12 @@ pub fn intersect_boxes(
     (t_near, t_exit, hit)
 }
 
-/// `samples` points per ray on `[t_near, t_far]` `[P, N]`: the segment is cut
-/// into equal strata and each sample represents its stratum; returns the
-/// sample parameters `t` and the stratum lengths `δ` `[P, N, S]`. Rays that
-/// miss (`hit` = 0) get `t = 0` and `δ = 0`, so they add nothing (α = 0)
-/// and stay finite.
-pub fn stratified_samples(
-    t_near: Tensor<2>,
-    t_far: Tensor<2>,
-    hit: Tensor<2>,
-    samples: usize,
-    sampling: Sampling,
-) -> (Tensor<3>, Tensor<3>) {
-    assert!(samples > 0, "at least one sample per ray");
-    let [p, n] = t_near.dims();
-    segment_samples(t_near, t_far, hit, &uniform_positions(p * n, samples, sampling))
-}
-
 /// Samples at given positions of each segment (fractions `u` of
 /// `[t_near, t_far]` `[P, N]`, each with the width of its interval; see
 /// [`crate::importance`]) → `t = t_near + u·L` and `δ = width·L` `[P, N, K]`
 /// with `L = (t_far − t_near)·hit`, differentiable in `t_near` and `t_far`;
-/// missed pairs get `t = 0`, `δ = 0`.
+/// missed pairs get `t = 0`, `δ = 0` (so they add nothing, α = 0, and stay
+/// finite).
 pub fn segment_samples(
     t_near: Tensor<2>,
     t_far: Tensor<2>,
@@ -97,6 +81,7 @@ pub fn segment_samples(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::importance::uniform_positions;
     use art_core::{Aabb, Ray, Vec3};
     use burn::tensor::Device;
 
@@ -157,10 +142,12 @@ mod tests {
         let t0 = Tensor::<2>::from_floats([[1.0, 2.0]], &dev);
         let t1 = Tensor::<2>::from_floats([[3.0, 5.0]], &dev);
         let hit = Tensor::<2>::from_floats([[1.0, 0.0]], &dev);
-        let (t, d) = stratified_samples(t0.clone(), t1.clone(), hit.clone(), 4, Sampling::Midpoint);
+        let strata = |sampling| uniform_positions(2, 4, sampling);
+        let (t, d) =
+            segment_samples(t0.clone(), t1.clone(), hit.clone(), &strata(Sampling::Midpoint));
         assert_eq!(values(t), [1.25, 1.75, 2.25, 2.75, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(values(d), [0.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0, 0.0]);
-        let (t, _) = stratified_samples(t0, t1, hit, 4, Sampling::Stratified { seed: 3 });
+        let (t, _) = segment_samples(t0, t1, hit, &strata(Sampling::Stratified { seed: 3 }));
         let t = values(t);
         for k in 0..4 {
             assert!(t[k] >= 1.0 + 0.5 * k as f32 && t[k] < 1.5 + 0.5 * k as f32, "{t:?}");

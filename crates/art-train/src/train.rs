@@ -939,18 +939,9 @@ impl Trainer {
     }
 
     fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
-        // The weights go into the modules built by `new` (not fresh ones), so
-        // the parameter ids the optimizer record is keyed by stay the same.
-        let saved = art_model::checkpoint::load_config(&dir.join("model.safetensors"))?;
-        if saved != self.cfg.model {
-            return Err(ck_err(
-                dir,
-                format!(
-                    "checkpoint is of preset `{}`, the run's config is `{}`",
-                    saved.preset, self.cfg.model.preset
-                ),
-            ));
-        }
+        // The weights go into the modules built by `new` (not fresh ones,
+        // and of the checkpoint's own config), so the parameter ids the
+        // optimizer record is keyed by stay the same.
         let mut pack = BurnpackStore::from_file(dir.join("trainable.bpk")).auto_extension(false);
         let r = self.net.load_from(&mut pack).map_err(|e| ck_err(dir, e))?;
         if !r.errors.is_empty() || !r.missing.is_empty() {
