@@ -18,18 +18,23 @@ pub struct BenchmarkArgs {
     /// files). Without it the report has no baseline.
     #[arg(long)]
     pub baseline_data: Option<PathBuf>,
-    /// Marching-cubes cells along each part box's longest side.
-    #[arg(long, default_value_t = 96)]
+    /// Marching-cubes cells along each part box's longest side (4 to 512).
+    #[arg(long, default_value_t = 96, value_parser = crate::args::within::<usize>(4, crate::args::MAX_MESH_RES))]
     pub mesh_res: usize,
     /// At most this many samples (the first ones by name).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::at_least_one::<usize>())]
     pub limit: Option<usize>,
     /// Skip LPIPS (faster).
     #[arg(long)]
     pub no_lpips: bool,
-    /// Output folder (written atomically).
+    /// Output folder, written atomically.
+    /// An existing one is replaced only if an art command wrote it (or
+    /// with --force), never if it holds an input.
     #[arg(short, long)]
     pub out: PathBuf,
+    /// Replace OUT even when it is not an art output (see `--out`).
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn benchmark(a: BenchmarkArgs, default_weights: &Path) -> Result<()> {
@@ -38,7 +43,7 @@ pub fn benchmark(a: BenchmarkArgs, default_weights: &Path) -> Result<()> {
     let started = std::time::Instant::now();
     let mut samples = sample_dirs(&a.data)?;
     if let Some(n) = a.limit {
-        samples.truncate(n.max(1));
+        samples.truncate(n);
     }
     let device = art_model::default_device();
     let weights_dir = a.weights.clone().unwrap_or_else(|| default_weights.to_path_buf());
@@ -50,7 +55,7 @@ pub fn benchmark(a: BenchmarkArgs, default_weights: &Path) -> Result<()> {
         .transpose()
         .context("fitting the mean-prior baseline")?;
     let mut opts = BenchOptions::default();
-    opts.recon.mesh_res = a.mesh_res.max(4);
+    opts.recon.mesh_res = a.mesh_res;
     if !a.no_lpips {
         let lpips = art_lpips::Lpips::load_default(&device).context("loading the LPIPS weights")?;
         opts.eval.lpips = Some(art_eval::lpips_hook(lpips, device));
@@ -63,29 +68,45 @@ pub fn benchmark(a: BenchmarkArgs, default_weights: &Path) -> Result<()> {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let records = run_benchmark(
+    let results = run_benchmark(
         &samples,
         &weights,
         prior.as_ref(),
         &opts,
         &dir.path().join("recon"),
-        &|r| {
+        &|sample| {
             bar.inc(1);
-            bar.set_message(r.sample.clone());
+            bar.set_message(sample.to_string());
         },
     )?;
     bar.finish_and_clear();
-    write_metrics_jsonl(&records, &dir.path().join("metrics.jsonl"))?;
+    write_metrics_jsonl(&results, &dir.path().join("metrics.jsonl"))?;
+    let (mut records, mut failures) = (vec![], vec![]);
+    for r in results {
+        match r {
+            Ok(record) => records.push(record),
+            Err(failure) => {
+                eprintln!("{}: failed: {}", failure.sample, failure.failed);
+                failures.push(failure);
+            }
+        }
+    }
     let info = ReportInfo {
         data: a.data.display().to_string(),
         weights: weights_dir.display().to_string(),
         baseline_data: a.baseline_data.as_ref().map(|d| d.display().to_string()),
         seconds: started.elapsed().as_secs_f64(),
+        failures,
     };
     write_report(&records, &info, dir.path())?;
     let out = dir.commit()?;
     let md = std::fs::read_to_string(out.join("report.md"))?;
     println!("{md}");
-    println!("wrote {} ({} samples)", out.display(), records.len());
+    println!(
+        "wrote {} ({} samples scored, {} failed)",
+        out.display(),
+        records.len(),
+        info.failures.len()
+    );
     Ok(())
 }

@@ -27,10 +27,15 @@ pub struct DemoArgs {
     /// Weights folder. Default: the bundled weights.
     #[arg(long)]
     pub weights: Option<PathBuf>,
-    /// Output folder (written atomically): data/, reconstruction/,
+    /// Output folder, written atomically: data/, reconstruction/,
     /// metrics.json, contact_sheet.png.
+    /// An existing one is replaced only if an art command wrote it (or
+    /// with --force), never if it holds an input.
     #[arg(short, long, default_value = "demo")]
     pub out: PathBuf,
+    /// Replace OUT even when it is not an art output (see `--out`).
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn joint_text(obj: &ArticulatedObject, k: usize) -> String {

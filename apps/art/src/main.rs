@@ -1,10 +1,12 @@
 //! `art`: the command line of ART, the Articulated Reconstruction Transformer.
 //! Thin by design: it parses arguments, calls the libraries, reports.
 
+mod args;
 mod benchmark;
 mod demo;
 
 use anyhow::{bail, Context, Result};
+use art_core::atomic::claim_output;
 use art_core::formats::{obj, parts_json, write_object_folder};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -25,9 +27,13 @@ enum Command {
     /// Write a hand-built three-part object (base, revolute door, prismatic
     /// drawer) in every output format: parts.json, object.urdf, meshes/, object.glb.
     ExportExample {
-        /// Output folder (written atomically).
+        /// Output folder, written atomically. An existing one is replaced only
+        /// if an art command wrote it (or with --force), never if it holds an input.
         #[arg(short, long)]
         out: PathBuf,
+        /// Replace OUT even when it is not an art output (see `--out`).
+        #[arg(long)]
+        force: bool,
     },
     /// Generate a dataset of procedural articulated objects: one sample folder
     /// per object sequence (capture + per-part images + novel views + ground truth).
@@ -41,10 +47,10 @@ enum Command {
         #[arg(short, long)]
         out: PathBuf,
         /// Pixels per tile.
-        #[arg(long, default_value_t = 96)]
+        #[arg(long, default_value_t = 96, value_parser = args::within::<u32>(8, 1024))]
         tile: u32,
         /// At most this many samples (rows).
-        #[arg(long, default_value_t = 32)]
+        #[arg(long, default_value_t = 32, value_parser = args::at_least_one::<usize>())]
         limit: usize,
     },
     /// Reconstruct an articulated object from a capture folder: parts.json,
@@ -59,15 +65,19 @@ enum Command {
         /// writes in RUN/checkpoint). Default: the bundled weights/tiny.
         #[arg(long)]
         weights: Option<PathBuf>,
-        /// Marching-cubes cells along each part box's longest side.
-        #[arg(long, default_value_t = 96)]
+        /// Marching-cubes cells along each part box's longest side (4 to 512).
+        #[arg(long, default_value_t = 96, value_parser = args::within::<usize>(4, args::MAX_MESH_RES))]
         mesh_res: usize,
         /// Print the seconds per stage.
         #[arg(long)]
         timings: bool,
-        /// Output folder (written atomically).
+        /// Output folder, written atomically. An existing one is replaced only
+        /// if an art command wrote it (or with --force), never if it holds an input.
         #[arg(short, long)]
         out: PathBuf,
+        /// Replace OUT even when it is not an art output (see `--out`).
+        #[arg(long)]
+        force: bool,
     },
     /// Render a reconstruction (or any object folder with parts.json and
     /// meshes) posed at a state's values or explicit values, from the cameras
@@ -94,9 +104,14 @@ enum Command {
         /// first to its last state value and back (with --field too).
         #[arg(long)]
         gif: bool,
-        /// Output folder (written atomically): view_K.png per camera.
+        /// Output folder, written atomically: view_K.png per camera. An
+        /// existing one is replaced only if an art command wrote it (or with
+        /// --force), never if it holds an input.
         #[arg(short, long)]
         out: PathBuf,
+        /// Replace OUT even when it is not an art output (see `--out`).
+        #[arg(long)]
+        force: bool,
     },
     /// Train ART on a generated dataset (or continue a run with --resume).
     Train(TrainArgs),
@@ -128,10 +143,10 @@ enum Command {
         #[arg(long, default_value = "tiny")]
         preset: String,
         /// Input views per state (for the FLOP count).
-        #[arg(long, default_value_t = 4)]
+        #[arg(long, default_value_t = 4, value_parser = args::at_least_one::<usize>())]
         views: usize,
         /// Parts (for the FLOP count).
-        #[arg(long, default_value_t = 4)]
+        #[arg(long, default_value_t = 4, value_parser = args::at_least_one::<usize>())]
         parts: usize,
     },
     /// Pose an object folder (one holding parts.json) at joint values and
@@ -146,9 +161,13 @@ enum Command {
         /// Pose at the stored values of this state instead.
         #[arg(long)]
         state: Option<usize>,
-        /// Output folder (written atomically).
+        /// Output folder, written atomically. An existing one is replaced only
+        /// if an art command wrote it (or with --force), never if it holds an input.
         #[arg(short, long)]
         out: PathBuf,
+        /// Replace OUT even when it is not an art output (see `--out`).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -161,7 +180,7 @@ struct TrainArgs {
     #[arg(long)]
     data: PathBuf,
     /// Total optimisation steps (the learning-rate and β schedules span them).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = args::at_least_one::<usize>())]
     steps: usize,
     /// Stop (with a checkpoint) after this many steps, short of --steps: for
     /// a run split across sessions; continue it later with --resume.
@@ -177,16 +196,16 @@ struct TrainArgs {
     #[arg(long)]
     resume: bool,
     /// Objects per step.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = args::at_least_one::<usize>())]
     batch: usize,
     /// Random rays per state and object.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = args::at_least_one::<usize>())]
     rays: usize,
     /// Peak learning rate.
-    #[arg(long, default_value_t = 4e-4)]
+    #[arg(long, default_value_t = 4e-4, value_parser = args::positive)]
     lr: f64,
     /// Checkpoint every this many steps.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = args::at_least_one::<usize>())]
     checkpoint_every: usize,
     /// Write a validation grid (RUN/val/step_N.png) every this many steps (0: never).
     #[arg(long, default_value_t = 500)]
@@ -224,13 +243,13 @@ struct RefitArgs {
     #[arg(long)]
     data: PathBuf,
     /// Passes over the cached tokens.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60, value_parser = args::at_least_one::<usize>())]
     epochs: usize,
     /// Rows (parts) per step.
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 256, value_parser = args::at_least_one::<usize>())]
     batch: usize,
     /// Peak learning rate (cosine to 5 %).
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, value_parser = args::positive)]
     lr: f64,
     /// Loss weights to change from the refit's (box MSE 4, box gIoU 1,
     /// motion 1, the training defaults otherwise), e.g. `bbox=8`.
@@ -262,10 +281,15 @@ struct RefitArgs {
     /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
     #[arg(long, default_value = "cpu")]
     device: String,
-    /// Output weights folder (written atomically): the model with the
-    /// refitted head, the decoder, refit.json, refit.jsonl, refit.png.
+    /// Output weights folder, written atomically: the model with the
+    /// refitted head, the decoder, refit.json, refit.jsonl, refit.png. An
+    /// existing one is replaced only if an art command wrote it (or with
+    /// --force), never if it holds an input.
     #[arg(short, long)]
     out: PathBuf,
+    /// Replace OUT even when it is not an art output (see `--out`).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -275,7 +299,7 @@ struct GenerateArgs {
     #[arg(long, default_value = "all")]
     category: String,
     /// Objects per category.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = args::at_least_one::<u64>())]
     count: u64,
     /// First object seed inside the split.
     #[arg(long, default_value_t = 0)]
@@ -284,22 +308,27 @@ struct GenerateArgs {
     #[arg(long, default_value = "train")]
     split: String,
     /// Sequences (trajectories) per object.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = args::at_least_one::<u64>())]
     sequences: u64,
-    /// Input views per state.
-    #[arg(long, default_value_t = 4)]
+    /// Input views per state (1 to 64).
+    #[arg(long, default_value_t = 4, value_parser = args::within::<usize>(1, args::MAX_VIEWS))]
     views: usize,
-    /// Articulation states per sequence.
-    #[arg(long, default_value_t = 2)]
+    /// Articulation states per sequence (1 to 16).
+    #[arg(long, default_value_t = 2, value_parser = args::within::<usize>(1, art_core::formats::capture::MAX_STATES as u64))]
     states: usize,
-    /// Held-out novel views per state.
-    #[arg(long, default_value_t = 8)]
+    /// Held-out novel views per state (0 to 64).
+    #[arg(long, default_value_t = 8, value_parser = args::within::<usize>(0, args::MAX_VIEWS))]
     novel: usize,
-    /// Input resolution (square images).
-    #[arg(long, default_value_t = 128)]
+    /// Extra supervision views per state, written to `supervise/`: random
+    /// cameras that are not network inputs, with per-part images, which
+    /// `art train` also fits (default: 8 for the train split, 0 otherwise; at most 64).
+    #[arg(long, value_parser = args::within::<usize>(0, args::MAX_VIEWS))]
+    supervision_views: Option<usize>,
+    /// Input resolution (square images, 8 to 2048 px).
+    #[arg(long, default_value_t = 128, value_parser = args::within::<u32>(8, args::MAX_RES))]
     res: u32,
-    /// Per-part supervision resolution (default: 2 × --res).
-    #[arg(long)]
+    /// Per-part supervision resolution (default: 2 × --res; 8 to 2048 px).
+    #[arg(long, value_parser = args::within::<u32>(8, args::MAX_RES))]
     sup_res: Option<u32>,
     /// Background colour, R,G,B in [0, 1].
     #[arg(long, value_delimiter = ',', default_value = "1,1,1")]
@@ -312,23 +341,43 @@ struct GenerateArgs {
     out: PathBuf,
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // As `fn main() -> Result` prints it, in the paths the user named.
+            eprintln!("Error: {}", art_core::atomic::in_user_terms(&format!("{e:?}")));
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::ExportExample { out } => {
+        Command::ExportExample { out, force } => {
+            let _claim = claim_output(&out, &[], force)?;
             let obj = art_core::example::example_object();
             write_object_folder(&obj, &out, "example")
                 .with_context(|| format!("writing {}", out.display()))?;
             println!("wrote {} ({} parts)", out.display(), obj.parts.len());
         }
-        Command::Pose { object, values, state, out } => pose(object, values, state, out)?,
+        Command::Pose { object, values, state, out, force } => {
+            let _claim = claim_output(&out, &[&object], force)?;
+            pose(object, values, state, out)?
+        }
         Command::Generate(args) => generate(args)?,
         Command::Train(args) => train(args)?,
-        Command::Refit(args) => refit(args)?,
-        Command::Render { object, state, values, cameras, field, gif, out } => {
+        Command::Refit(args) => {
+            let _claim = claim_output(&args.out, &[&args.weights, &args.data], args.force)?;
+            refit(args)?
+        }
+        Command::Render { object, state, values, cameras, field, gif, out, force } => {
+            let _claim = claim_output(&out, &[&object, &cameras], force)?;
             render(object, state, values, cameras, field, gif, out)?
         }
-        Command::Reconstruct { capture, parts, weights, mesh_res, timings, out } => {
+        Command::Reconstruct { capture, parts, weights, mesh_res, timings, out, force } => {
+            let weights_dir = weights.clone().unwrap_or_else(default_weights);
+            let _claim = claim_output(&out, &[&capture, &weights_dir], force)?;
             reconstruct(capture, parts, weights, mesh_res, timings, out)?
         }
         Command::Eval { pred, sample, json } => {
@@ -344,8 +393,18 @@ fn main() -> Result<()> {
                 art_eval::write_metrics_json(&m, &j)?;
             }
         }
-        Command::Demo(args) => demo::demo(args, &default_weights())?,
-        Command::Benchmark(args) => benchmark::benchmark(args, &default_weights())?,
+        Command::Demo(args) => {
+            let weights = args.weights.clone().unwrap_or_else(default_weights);
+            let _claim = claim_output(&args.out, &[&weights], args.force)?;
+            demo::demo(args, &default_weights())?
+        }
+        Command::Benchmark(args) => {
+            let weights = args.weights.clone().unwrap_or_else(default_weights);
+            let mut inputs = vec![args.data.as_path(), weights.as_path()];
+            inputs.extend(args.baseline_data.as_deref());
+            let _claim = claim_output(&args.out, &inputs, args.force)?;
+            benchmark::benchmark(args, &default_weights())?
+        }
         Command::ModelInfo { preset, views, parts } => model_info(&preset, views, parts)?,
         Command::Preview { dataset, out, tile, limit } => {
             let n = art_data::preview::write_contact_sheet(&dataset, &out, tile, limit)?;
@@ -396,6 +455,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
         views: a.views,
         states: a.states,
         novel: a.novel,
+        supervision: a.supervision_views.unwrap_or(if split == Split::Train { 8 } else { 0 }),
         res: a.res,
         sup_res: a.sup_res.unwrap_or(2 * a.res),
         background: [a.background[0], a.background[1], a.background[2]],
@@ -556,7 +616,18 @@ fn refit(a: RefitArgs) -> Result<()> {
     Ok(())
 }
 
+/// `art train`; a run that fails before its first checkpoint leaves no run
+/// folder behind (when it made the folder).
 fn train(a: TrainArgs) -> Result<()> {
+    let (out, created) = (a.out.clone(), !a.out.exists());
+    let result = run_training(a);
+    if result.is_err() && created && !out.join("checkpoint").exists() {
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    result
+}
+
+fn run_training(a: TrainArgs) -> Result<()> {
     use art_train::train::{Stage, TrainConfig, Trainer};
     let model = art_model::ModelConfig::preset(&a.preset)
         .with_context(|| format!("--preset: expected paper, small or tiny, got `{}`", a.preset))?;
@@ -566,11 +637,11 @@ fn train(a: TrainArgs) -> Result<()> {
         other => bail!("--stage: expected pretrain or articulated, got `{other}`"),
     };
     let mut cfg = TrainConfig::new(model, stage, a.steps);
-    cfg.batch = a.batch.max(1);
-    cfg.rays_per_state = a.rays.max(1);
+    cfg.batch = a.batch;
+    cfg.rays_per_state = a.rays;
     cfg.lr = a.lr;
     cfg.seed = a.seed;
-    cfg.checkpoint_every = a.checkpoint_every.max(1);
+    cfg.checkpoint_every = a.checkpoint_every;
     cfg.val_every = a.val_every;
     cfg.match_parts = a.match_parts;
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
@@ -632,8 +703,23 @@ fn reconstruct(
     };
     let weights_dir = weights.unwrap_or_else(default_weights);
     let w = load_weights(&weights_dir, &art_model::default_device())?;
-    let opts = ReconOptions { parts, mesh_res: mesh_res.max(4), ..Default::default() };
-    let rec = reconstruct(&capture, &w, &opts)?;
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {pos}/{len} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let progress = {
+        let bar = bar.clone();
+        art_recon::Progress::new(move |stage, done, all| {
+            bar.set_length(all as u64);
+            bar.set_position(done as u64);
+            bar.set_message(stage.to_string());
+        })
+    };
+    let opts = ReconOptions { parts, mesh_res, progress, ..Default::default() };
+    let rec = reconstruct(&capture, &w, &opts);
+    bar.finish_and_clear();
+    let rec = rec?;
     for warning in &rec.warnings {
         eprintln!("warning: {warning}");
     }

@@ -379,6 +379,19 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
     let (train, test) = (dir.path().join("train"), dir.path().join("test"));
     gen("train", "2", "0", &train);
     gen("test", "1", "2", &test);
+    // One broken sample (an input image gone): recorded as failed, and the
+    // benchmark goes on with the others.
+    let mut names: Vec<_> =
+        std::fs::read_dir(&test).expect("ls").flatten().map(|e| e.path()).collect();
+    names.sort();
+    let broken = &names[0];
+    let transforms: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(broken.join("transforms.json")).expect("transforms.json"),
+    )
+    .expect("json");
+    let image = transforms["frames"][0]["file_path"].as_str().expect("file_path").to_string();
+    std::fs::remove_file(broken.join(&image)).expect("rm");
+    let broken_name = broken.file_name().expect("name").to_string_lossy().into_owned();
     let out = dir.path().join("bench");
     let printed = ok(&[
         "benchmark",
@@ -401,7 +414,10 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
         .map(|l| serde_json::from_str(l).expect("json line"))
         .collect();
     assert_eq!(lines.len(), 3);
-    for l in &lines {
+    assert_eq!(lines[0]["sample"], broken_name.as_str());
+    let failed = lines[0]["failed"].as_str().expect("failed");
+    assert!(failed.contains(image.trim_end_matches(".png")), "{failed}");
+    for l in &lines[1..] {
         assert!(l["model"]["giou_dist"].is_number(), "{l}");
         assert!(l["baseline"]["giou_dist"].is_number(), "{l}");
         assert!(l["model"]["runtime_s"].is_number(), "{l}");
@@ -410,6 +426,7 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
     }
     let report = std::fs::read_to_string(out.join("report.md")).expect("report");
     assert!(report.contains("given the category and the part count"));
+    assert!(report.contains("1 of 3 samples failed") && report.contains(&broken_name), "{report}");
     for png in ["hist_giou_dist.png", "bars_giou_dist.png", "bars_chamfer.png"] {
         assert!(out.join(png).is_file(), "{png}");
     }

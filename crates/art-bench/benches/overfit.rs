@@ -6,11 +6,13 @@
 //! ```text
 //! cargo bench -p art-bench --bench overfit -- [--all] [--steps N]
 //!     [--set key=value ...] [--out DIR] [--resume]
-//!     [--no-lpips]
+//!     [--supervision-views N] [--no-lpips]
 //! ```
 //!
 //! `--set` changes the run's `train.json` (e.g. `--set inv_beta_end=100`,
 //! `--set field.hidden=128`): the ablations of docs/experiments.md.
+//! `--supervision-views N` gives each object N extra supervision views per
+//! state (`supervise/`: fitted, not network inputs; 0 by default).
 //! `--resume` continues (or, when finished, only scores) the run in OUT.
 //! Prints a progress line every 100 steps and the report (also
 //! written as JSON to `OUT/report.json`; OUT defaults to a temporary
@@ -28,7 +30,7 @@ fn main() {
 fn run() -> Result<(), String> {
     let mut args = std::env::args().skip(1);
     let (mut all, mut steps, mut sets, mut out, mut lpips) = (false, 1500, vec![], None, true);
-    let mut resume = false;
+    let (mut resume, mut supervision) = (false, 0);
     while let Some(a) = args.next() {
         let mut value = |name: &str| args.next().ok_or(format!("{name} needs a value"));
         match a.as_str() {
@@ -38,9 +40,14 @@ fn run() -> Result<(), String> {
             "--out" => out = Some(std::path::PathBuf::from(value("--out")?)),
             "--no-lpips" => lpips = false,
             "--resume" => resume = true,
+            "--supervision-views" => {
+                supervision = value("--supervision-views")?
+                    .parse()
+                    .map_err(|e| format!("--supervision-views: {e}"))?
+            }
             "--bench" => {} // passed by `cargo bench`
             "--help" | "-h" => {
-                println!("cargo bench -p art-bench --bench overfit -- [--all] [--steps N] [--set key=value ...] [--out DIR] [--resume] [--no-lpips]");
+                println!("cargo bench -p art-bench --bench overfit -- [--all] [--steps N] [--set key=value ...] [--out DIR] [--resume] [--supervision-views N] [--no-lpips]");
                 return Ok(());
             }
             other => return Err(format!("unknown argument `{other}`")),
@@ -49,6 +56,7 @@ fn run() -> Result<(), String> {
     let mut spec = OverfitSpec::new(all, steps);
     spec.overrides = sets;
     spec.resume = resume;
+    spec.supervision = supervision;
     let tmp = tempfile::tempdir().map_err(|e| e.to_string())?;
     let root = out.unwrap_or_else(|| tmp.path().to_path_buf());
     let hook = if lpips { Some(lpips_on(&art_model::default_device())?) } else { None };
@@ -76,9 +84,10 @@ fn run() -> Result<(), String> {
     bar.finish_and_clear();
     for o in &report.objects {
         println!(
-            "{:<28} training views per-part PSNR {:.2} dB | field PSNR {:.2} dB, LPIPS {}, mask IoU {:.3} | mesh PSNR {}, Chamfer {}",
+            "{:<28} training views per-part PSNR {:.2} dB (inputs {:.2}) | field PSNR {:.2} dB, LPIPS {}, mask IoU {:.3} | mesh PSNR {}, Chamfer {}",
             o.sample,
             o.train_view_psnr,
+            o.input_view_psnr,
             o.field_psnr,
             o.field_lpips.map_or("–".into(), |v| format!("{v:.3}")),
             o.mask_iou,

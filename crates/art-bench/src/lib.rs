@@ -10,4 +10,4 @@ pub mod run;
 pub mod sheet;
 
 pub use baseline::{BaselineError, MeanPrior};
-pub use run::{run_benchmark, BenchError, BenchOptions, Record};
+pub use run::{run_benchmark, BenchError, BenchOptions, Failure, Record};

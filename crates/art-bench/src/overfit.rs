@@ -58,6 +58,8 @@ pub struct OverfitSpec {
     pub seed: u64,
     /// Continue (or only score) the run already in the output folder.
     pub resume: bool,
+    /// Extra supervision views per state (`supervise/`, not inputs).
+    pub supervision: usize,
 }
 
 impl OverfitSpec {
@@ -73,6 +75,7 @@ impl OverfitSpec {
             overrides: vec![],
             seed: 0,
             resume: false,
+            supervision: 0,
         }
     }
 }
@@ -82,8 +85,11 @@ impl OverfitSpec {
 pub struct ObjectScores {
     pub sample: String,
     /// Per-part PSNR over every pixel of the training views
-    /// ([`art_train::val::training_view_psnr`]).
+    /// ([`art_train::val::training_view_psnr`]): the input views and the
+    /// extra supervision views.
     pub train_view_psnr: f64,
+    /// The same over the input views only.
+    pub input_view_psnr: f64,
     /// Field render on the novel views.
     pub field_psnr: f64,
     pub field_lpips: Option<f64>,
@@ -115,11 +121,12 @@ impl OverfitReport {
     pub fn summary(&self) -> String {
         let f = |v: Option<f64>, d: usize| v.map_or("–".into(), |v| format!("{v:.d$}"));
         format!(
-            "{} objects, {} steps in {:.0} s: per-part PSNR {:.2} dB on the training views ({:.2} dB on the last steps' rays) | field novel PSNR {} dB, LPIPS {}, mask IoU {} | mesh PSNR {} dB, Chamfer {}",
+            "{} objects, {} steps in {:.0} s: per-part PSNR {:.2} dB on the training views ({:.2} dB on the input views, {:.2} dB on the last steps' rays) | field novel PSNR {} dB, LPIPS {}, mask IoU {} | mesh PSNR {} dB, Chamfer {}",
             self.objects.len(),
             self.steps,
             self.train_seconds,
             self.mean(|o| Some(o.train_view_psnr)).unwrap_or(0.0),
+            self.mean(|o| Some(o.input_view_psnr)).unwrap_or(0.0),
             self.train_ray_psnr,
             f(self.mean(|o| Some(o.field_psnr)), 2),
             f(self.mean(|o| o.field_lpips), 3),
@@ -167,9 +174,14 @@ pub fn overfit_config(spec: &OverfitSpec) -> Result<TrainConfig, OverfitError> {
         .map_err(|e| OverfitError::Override(spec.overrides.join(" "), e.to_string()))
 }
 
-/// The training objects: one train-split sample of each category (4 views
-/// and 4 novel views per state, 2 states, 64² inputs and supervision).
-pub fn overfit_data(categories: &[Category], dir: &Path) -> Result<Vec<PathBuf>, OverfitError> {
+/// The training objects: one train-split sample of each category (4 input
+/// views, `supervision` extra supervision views and 4 novel views per
+/// state, 2 states, 64² inputs and supervision).
+pub fn overfit_data(
+    categories: &[Category],
+    supervision: usize,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, OverfitError> {
     let spec = DatasetSpec {
         categories: categories.to_vec(),
         count: 1,
@@ -180,6 +192,7 @@ pub fn overfit_data(categories: &[Category], dir: &Path) -> Result<Vec<PathBuf>,
             views: 4,
             states: 2,
             novel: 4,
+            supervision,
             res: 64,
             sup_res: 64,
             ..Default::default()
@@ -204,7 +217,7 @@ pub fn run_overfit(
     progress: &mut dyn FnMut(&StepMetrics),
 ) -> Result<OverfitReport, OverfitError> {
     let data = root.join("data");
-    let samples = overfit_data(&spec.categories, &data)?;
+    let samples = overfit_data(&spec.categories, spec.supervision, &data)?;
     let cfg = overfit_config(spec)?;
     let run = root.join("run");
     let device = art_model::default_device();
@@ -225,16 +238,21 @@ pub fn run_overfit(
     for dir in &samples {
         let sample = art_train::data::load_sample(dir, &trainer.cfg.model)
             .map_err(art_train::train::TrainError::from)?;
-        view_psnr.push(art_train::val::training_view_psnr(&trainer.net, &sample, &trainer.cfg)?);
+        let all = art_train::val::training_view_psnr(&trainer.net, &sample, &trainer.cfg)?;
+        let mut inputs = sample.clone();
+        inputs.supervision.truncate(sample.views.len());
+        let input = art_train::val::training_view_psnr(&trainer.net, &inputs, &trainer.cfg)?;
+        view_psnr.push((all, input));
     }
     drop(trainer);
 
     let weights = art_recon::load_weights(&run.join("checkpoint"), &device)
         .map_err(|e| OverfitError::Recon { path: run.clone(), message: e.to_string() })?;
     let mut objects = vec![];
-    for (sample, &view) in samples.iter().zip(&view_psnr) {
+    for (sample, &(all, input)) in samples.iter().zip(&view_psnr) {
         let mut scores = score_object(sample, &weights, &root.join("recon"), lpips.clone())?;
-        scores.train_view_psnr = view;
+        scores.train_view_psnr = all;
+        scores.input_view_psnr = input;
         objects.push(scores);
     }
     Ok(OverfitReport {
@@ -332,6 +350,7 @@ pub fn score_object(
     Ok(ObjectScores {
         sample: name,
         train_view_psnr: 0.0,
+        input_view_psnr: 0.0,
         field_psnr,
         field_lpips,
         mask_iou,

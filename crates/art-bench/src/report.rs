@@ -3,7 +3,7 @@
 //! and 2), an overall side-by-side comparison, per-metric histograms and
 //! per-category bars.
 
-use crate::run::{BenchError, Record};
+use crate::run::{BenchError, Failure, Record};
 use art_eval::summary::COLUMNS;
 use art_eval::{summarise, Summary};
 use art_plot::{bar_chart, histogram};
@@ -20,6 +20,8 @@ pub struct ReportInfo {
     pub baseline_data: Option<String>,
     /// Wall-clock seconds of the whole benchmark.
     pub seconds: f64,
+    /// The samples that could not be reconstructed or scored.
+    pub failures: Vec<Failure>,
 }
 
 /// Metrics drawn as histograms and per-category bars, with their plot names.
@@ -51,14 +53,24 @@ pub fn report_markdown(records: &[Record], info: &ReportInfo) -> String {
     let model = model_summary(records);
     let baseline = baseline_summary(records);
     let mut md = String::from("# Benchmark\n\n");
+    let total = records.len() + info.failures.len();
     md.push_str(&format!(
-        "{} samples of `{}`, weights `{}`, {:.1} s in all ({:.2} s per sample).\n\n",
-        records.len(),
+        "{total} samples of `{}`, weights `{}`, {:.1} s in all ({:.2} s per sample).\n\n",
         info.data,
         info.weights,
         info.seconds,
-        info.seconds / records.len().max(1) as f64
+        info.seconds / total.max(1) as f64
     ));
+    if !info.failures.is_empty() {
+        md.push_str(&format!(
+            "**{} of {total} samples failed** and are not in the tables below:\n\n",
+            info.failures.len()
+        ));
+        for f in &info.failures {
+            md.push_str(&format!("- `{}`: {}\n", f.sample, f.failed));
+        }
+        md.push('\n');
+    }
     md.push_str(
         "Metrics as defined in FORMATS.md (\"Metrics\"): PSNR and LPIPS on the novel views \
          (textured meshes posed at each state's predicted values); Chamfer distance (squared, \
@@ -197,6 +209,7 @@ mod tests {
             weights: "w".into(),
             baseline_data: Some("train".into()),
             seconds: 2.0,
+            failures: vec![Failure { sample: "bucket_0_s0".into(), failed: "broken".into() }],
         };
         let md = report_markdown(&records, &info);
         let giou = md.lines().find(|l| l.starts_with("| gIoU dist↓ |")).expect("giou row");
@@ -205,14 +218,21 @@ mod tests {
         assert!(psnr.ends_with("| model |"), "{psnr}");
         assert!(md.contains("given the category and the part count"));
         assert!(md.contains("| laptop | 1 |"));
+        assert!(md.contains("3 samples") && md.contains("1 of 3 samples failed"), "{md}");
+        assert!(md.contains("- `bucket_0_s0`: broken"), "{md}");
     }
 
     #[test]
     fn writes_report_and_plots() {
         let dir = tempfile::tempdir().expect("tempdir");
         let records = [record("laptop", 0.2, 0.5), record("fridge", 0.4, 0.3)];
-        let info =
-            ReportInfo { data: "d".into(), weights: "w".into(), baseline_data: None, seconds: 1.0 };
+        let info = ReportInfo {
+            data: "d".into(),
+            weights: "w".into(),
+            baseline_data: None,
+            seconds: 1.0,
+            failures: vec![],
+        };
         let files = write_report(&records, &info, dir.path()).expect("report");
         assert_eq!(files.len(), 1 + 2 * PLOTTED.len());
         assert!(files.iter().all(|f| f.is_file()));

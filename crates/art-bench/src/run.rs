@@ -48,6 +48,17 @@ pub struct Record {
     pub baseline: Option<Metrics>,
 }
 
+/// A sample the benchmark could not reconstruct or score: its line of
+/// `metrics.jsonl` (`{"sample": …, "failed": "the error"}`). The run goes on
+/// with the other samples, and the report counts and lists the failures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// The sample folder's name.
+    pub sample: String,
+    /// The error, as the command line would print it.
+    pub failed: String,
+}
+
 /// Benchmark settings.
 #[derive(Debug, Clone, Default)]
 pub struct BenchOptions {
@@ -74,25 +85,46 @@ pub fn sample_dirs(data: &Path) -> Result<Vec<PathBuf>, BenchError> {
 }
 
 /// Reconstructs each sample into `recon_root/<sample>/`, evaluates it and
-/// the baseline; `progress` is called once per finished sample (from worker
-/// threads). Records come back in the order of `samples`.
+/// the baseline; `progress` is called once per finished sample with its
+/// name (from worker threads). Results come back in the order of `samples`:
+/// a sample that fails is a [`Failure`], and the others still run.
 pub fn run_benchmark(
     samples: &[PathBuf],
     weights: &Weights,
     prior: Option<&MeanPrior>,
     opts: &BenchOptions,
     recon_root: &Path,
-    progress: &(dyn Fn(&Record) + Sync),
-) -> Result<Vec<Record>, BenchError> {
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<Result<Record, Failure>>, BenchError> {
     std::fs::create_dir_all(recon_root).map_err(|e| art_core::Error::io(recon_root, e))?;
-    samples
+    Ok(samples
         .par_iter()
         .map(|dir| {
-            let r = one_sample(dir, weights, prior, opts, recon_root)?;
-            progress(&r);
-            Ok(r)
+            let r = one_sample(dir, weights, prior, opts, recon_root)
+                .map_err(|e| Failure { sample: sample_name(dir), failed: error_chain(&e) });
+            progress(&sample_name(dir));
+            r
         })
-        .collect()
+        .collect())
+}
+
+fn sample_name(dir: &Path) -> String {
+    dir.file_name().map_or_else(|| "sample".into(), |n| n.to_string_lossy().into_owned())
+}
+
+/// An error with its causes, on one line.
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let c_text = c.to_string();
+        if !text.contains(&c_text) {
+            text.push_str(": ");
+            text.push_str(&c_text);
+        }
+        cause = c.source();
+    }
+    text
 }
 
 fn one_sample(
@@ -102,8 +134,7 @@ fn one_sample(
     opts: &BenchOptions,
     recon_root: &Path,
 ) -> Result<Record, BenchError> {
-    let name =
-        dir.file_name().map_or_else(|| "sample".into(), |n| n.to_string_lossy().into_owned());
+    let name = sample_name(dir);
     let recon_err = |source| BenchError::Recon { sample: dir.to_path_buf(), source };
     let eval_err = |source| BenchError::Eval { sample: dir.to_path_buf(), source };
     let started = std::time::Instant::now();
@@ -136,12 +167,19 @@ fn one_sample(
     Ok(Record { sample: name, category, parts: gt.parts.len(), model, baseline })
 }
 
-/// Writes `metrics.jsonl`, one [`Record`] per line, atomically.
-pub fn write_metrics_jsonl(records: &[Record], path: &Path) -> Result<(), BenchError> {
+/// Writes `metrics.jsonl`, one [`Record`] or [`Failure`] per line, in the
+/// order given, atomically.
+pub fn write_metrics_jsonl(
+    results: &[Result<Record, Failure>],
+    path: &Path,
+) -> Result<(), BenchError> {
     let mut text = String::new();
-    for r in records {
-        let line = serde_json::to_string(r)
-            .map_err(|source| art_core::Error::Json { path: path.to_path_buf(), source })?;
+    for r in results {
+        let line = match r {
+            Ok(record) => serde_json::to_string(record),
+            Err(failure) => serde_json::to_string(failure),
+        }
+        .map_err(|source| art_core::Error::Json { path: path.to_path_buf(), source })?;
         text.push_str(&line);
         text.push('\n');
     }

@@ -317,6 +317,17 @@ fn urdf_round_trip_keeps_joints() {
     }
     assert!(joints.iter().any(|j| j.kind == Some(JointKind::Revolute)));
     assert!(joints.iter().any(|j| j.kind == Some(JointKind::Prismatic)));
+    // A non-finite number is an error naming the joint (found by art-fuzz).
+    let text = std::fs::read_to_string(&p).expect("urdf");
+    let joint = text.find("<joint").expect("a joint");
+    let at = joint + text[joint..].find("<origin xyz=\"").expect("its origin") + 13;
+    let end = at + text[at..].find(' ').expect("three numbers");
+    std::fs::write(&p, format!("{}-inf{}", &text[..at], &text[end..])).expect("write");
+    let e = urdf::read_urdf_joints(&p).expect_err("inf").to_string();
+    assert!(
+        e.contains("object.urdf") && e.contains("origin xyz") && e.contains("not finite"),
+        "{e}"
+    );
 }
 
 #[test]

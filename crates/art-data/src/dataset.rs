@@ -2,7 +2,8 @@
 //! generated in parallel (rayon) and deterministically — each sample's
 //! randomness comes only from `(category, object seed, sequence)`, so the
 //! thread count changes nothing. Re-running over a partly written dataset
-//! skips the samples already there (a sample folder appears only complete).
+//! skips the samples already there and whole ([`sample_is_complete`]); a
+//! damaged one is written again.
 //!
 //! Splits are disjoint seed ranges: an object's seed is `split base + seed +
 //! index`, with the bases below, and a split may hold at most
@@ -104,6 +105,25 @@ pub enum Outcome {
     Skipped,
 }
 
+/// Whether `dir` holds a whole sample: the marker its atomic write put in
+/// last ([`art_core::atomic::OUTPUT_MARKER`]), and every file its captures
+/// (inputs, `novel/`, `supervise/`) and its ground truth name. A sample that
+/// is not whole (damaged, or cut short by an older art without the marker)
+/// is written again.
+pub fn sample_is_complete(dir: &Path) -> bool {
+    use art_core::formats::capture::Capture;
+    if !dir.join(art_core::atomic::OUTPUT_MARKER).is_file() || Capture::read(dir).is_err() {
+        return false;
+    }
+    let optional_capture_ok = |sub: &str| {
+        let json = dir.join(sub).join("transforms.json");
+        !json.exists() || Capture::read(&json).is_ok()
+    };
+    optional_capture_ok("novel")
+        && optional_capture_ok("supervise")
+        && art_core::formats::parts_json::read_parts_json(&dir.join("gt/parts.json"), true).is_ok()
+}
+
 /// Generates every sample of `spec` under `out`, calling `progress` after
 /// each one. Returns the outcomes in job order.
 pub fn generate(
@@ -116,7 +136,7 @@ pub fn generate(
     jobs.into_par_iter()
         .map(|job| {
             let dir: PathBuf = out.join(job.name());
-            let outcome = if dir.join("transforms.json").is_file() {
+            let outcome = if sample_is_complete(&dir) {
                 Outcome::Skipped
             } else {
                 let seq = sequence_for(job.category, job.object_seed, job.sequence, &spec.sample);

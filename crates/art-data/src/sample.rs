@@ -1,8 +1,9 @@
 //! One dataset sample (FORMATS.md, "A dataset sample"): an object sequence
 //! rendered as a capture (input views per state: RGB, mask, depth, part
-//! index), each part rendered alone at the supervision resolution, held-out
-//! novel views, and the ground truth (parts.json, URDF, meshes, GLB). The
-//! whole folder is written atomically.
+//! index), each part rendered alone at the supervision resolution, optional
+//! extra supervision views (`supervise/`: per-part images from cameras that
+//! are not network inputs), held-out novel views, and the ground truth
+//! (parts.json, URDF, meshes, GLB). The whole folder is written atomically.
 
 use crate::cameras::{input_cameras, novel_cameras, CameraRanges};
 use crate::categories::{build_object, Category, ObjectSpec};
@@ -38,6 +39,13 @@ pub struct SampleSettings {
     pub states: usize,
     /// Held-out views per state.
     pub novel: usize,
+    /// Extra supervision views per state (0: none): random cameras drawn
+    /// like the inputs' but not given to the network, each with its
+    /// per-part images, written to `supervise/` (beyond FORMATS.md's
+    /// sample, which it leaves as it is). The LRM practice of supervising
+    /// on other views than the inputs: without them the field is never
+    /// told what the faces that no input sees look like.
+    pub supervision: usize,
     /// Input resolution (square).
     pub res: u32,
     /// Per-part supervision resolution (default 2 × `res`).
@@ -54,6 +62,7 @@ impl Default for SampleSettings {
             views: 4,
             states: 2,
             novel: 8,
+            supervision: 0,
             res: 128,
             sup_res: 256,
             cameras: CameraRanges::default(),
@@ -98,8 +107,13 @@ pub fn object_for(category: Category, object_seed: u64, radius: f64) -> ObjectSp
 pub struct Sequence {
     pub object: ArticulatedObject,
     pub cameras: Vec<Vec<Camera>>,
+    /// Extra supervision cameras per state `supervision[t][v]`.
+    pub supervision: Vec<Vec<Camera>>,
     pub novel: Vec<Camera>,
 }
+
+/// Seed-stream tag of the extra supervision cameras.
+const SUPERVISION_STREAM: u64 = 0x5355_5045_5256;
 
 /// Draws sequence `sequence` of an object.
 pub fn sequence_for(
@@ -109,8 +123,8 @@ pub fn sequence_for(
     s: &SampleSettings,
 ) -> Sequence {
     let spec = object_for(category, object_seed, s.radius);
-    let mut rng =
-        ChaCha8Rng::seed_from_u64(mix(mix(category_id(category), object_seed), sequence + 1));
+    let sequence_seed = mix(mix(category_id(category), object_seed), sequence + 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(sequence_seed);
     let values = draw_states(&spec, s.states, &mut rng);
     let mut object = spec.object;
     for (p, v) in object.parts.iter_mut().zip(values) {
@@ -119,8 +133,14 @@ pub fn sequence_for(
     let cameras = (0..s.states)
         .map(|_| input_cameras(&mut rng, s.views, s.res, &s.cameras, s.radius))
         .collect();
+    // A stream of its own, so that the inputs of a seed stay what they were
+    // with or without extra supervision views.
+    let mut sup_rng = ChaCha8Rng::seed_from_u64(mix(sequence_seed, SUPERVISION_STREAM));
+    let supervision = (0..s.states)
+        .map(|_| input_cameras(&mut sup_rng, s.supervision, s.res, &s.cameras, s.radius))
+        .collect();
     let novel = novel_cameras(s.novel, s.res, &s.cameras, s.radius);
-    Sequence { object, cameras, novel }
+    Sequence { object, cameras, supervision, novel }
 }
 
 /// The instances of `object` posed at state `t` (only part `only`, if given).
@@ -208,6 +228,59 @@ fn mkdirs(root: &Path, dirs: &[&str]) -> Result<(), DataError> {
     Ok(())
 }
 
+/// Renders and writes the views `cameras[t][v]` of a sample under `prefix`
+/// (`""` for the input views, which also get depth and part-index maps):
+/// the composite RGB and mask, and every part alone at the supervision
+/// resolution. Returns their `transforms.json` frames (paths relative to
+/// the folder of `prefix`).
+fn write_views(
+    w: &mut Writer,
+    renderer: &mut Renderer,
+    settings: &RenderSettings,
+    seq: &Sequence,
+    cameras: &[Vec<Camera>],
+    s: &SampleSettings,
+    prefix: &str,
+) -> Result<Vec<FrameEntry>, DataError> {
+    let obj = &seq.object;
+    let inputs = prefix.is_empty();
+    let mut frames = vec![];
+    for (t, cams) in cameras.iter().enumerate() {
+        let all = posed_instances(obj, t, None);
+        for (v, cam) in cams.iter().enumerate() {
+            let name = format!("s{t}_v{v}");
+            let r = w.render(renderer, &all, cam, settings);
+            w.png(&format!("{prefix}images/{name}.png"), "image", || r.rgb_png())?;
+            w.png(&format!("{prefix}masks/{name}.png"), "mask", || r.mask_png())?;
+            let mut f = frame_entry(cam, format!("images/{name}.png"));
+            f.mask_path = Some(format!("masks/{name}.png"));
+            if inputs {
+                w.png(&format!("depth/{name}.png"), "depth", || r.depth_png())?;
+                w.png(&format!("partmasks/{name}.png"), "part index", || r.part_png())?;
+                f.depth_path = Some(format!("depth/{name}.png"));
+                f.partmask_path = Some(format!("partmasks/{name}.png"));
+            }
+            let scale = s.sup_res as f64 / s.res as f64;
+            let sup_cam = Camera {
+                intrinsics: cam.intrinsics.cropped_resized(0.0, 0.0, scale, s.sup_res, s.sup_res),
+                ..*cam
+            };
+            let mut part_paths = vec![];
+            for k in 0..obj.parts.len() {
+                let one = posed_instances(obj, t, Some(k));
+                let r = w.render(renderer, &one, &sup_cam, settings);
+                let rel = format!("parts/{name}_p{k}.png");
+                w.png(&format!("{prefix}{rel}"), "part image", || r.rgba_png())?;
+                part_paths.push(rel);
+            }
+            f.part_paths = Some(part_paths);
+            f.state = Some(t as i64);
+            frames.push(f);
+        }
+    }
+    Ok(frames)
+}
+
 /// Renders and writes one sample folder at `out` (atomically).
 pub fn write_sample(
     seq: &Sequence,
@@ -224,38 +297,7 @@ pub fn write_sample(
     let mut renderer = Renderer::new();
     let settings = RenderSettings { background: s.background, ..Default::default() };
     let obj = &seq.object;
-    let mut frames = vec![];
-    for (t, cams) in seq.cameras.iter().enumerate() {
-        let all = posed_instances(obj, t, None);
-        for (v, cam) in cams.iter().enumerate() {
-            let name = format!("s{t}_v{v}");
-            let r = w.render(&mut renderer, &all, cam, &settings);
-            w.png(&format!("images/{name}.png"), "image", || r.rgb_png())?;
-            w.png(&format!("masks/{name}.png"), "mask", || r.mask_png())?;
-            w.png(&format!("depth/{name}.png"), "depth", || r.depth_png())?;
-            w.png(&format!("partmasks/{name}.png"), "part index", || r.part_png())?;
-            let scale = s.sup_res as f64 / s.res as f64;
-            let sup_cam = Camera {
-                intrinsics: cam.intrinsics.cropped_resized(0.0, 0.0, scale, s.sup_res, s.sup_res),
-                ..*cam
-            };
-            let mut part_paths = vec![];
-            for k in 0..obj.parts.len() {
-                let one = posed_instances(obj, t, Some(k));
-                let r = w.render(&mut renderer, &one, &sup_cam, &settings);
-                let rel = format!("parts/{name}_p{k}.png");
-                w.png(&rel, "part image", || r.rgba_png())?;
-                part_paths.push(rel);
-            }
-            let mut f = frame_entry(cam, format!("images/{name}.png"));
-            f.mask_path = Some(format!("masks/{name}.png"));
-            f.depth_path = Some(format!("depth/{name}.png"));
-            f.partmask_path = Some(format!("partmasks/{name}.png"));
-            f.part_paths = Some(part_paths);
-            f.state = Some(t as i64);
-            frames.push(f);
-        }
-    }
+    let frames = write_views(&mut w, &mut renderer, &settings, seq, &seq.cameras, s, "")?;
     let first = seq
         .cameras
         .first()
@@ -265,6 +307,15 @@ pub fn write_sample(
         &intrinsics_file(first, Some(obj.parts.len()), s.background, frames),
         &root.join("transforms.json"),
     )?;
+    if let Some(cam) = seq.supervision.iter().flatten().next() {
+        mkdirs(root, &["supervise/images", "supervise/masks", "supervise/parts"])?;
+        let frames =
+            write_views(&mut w, &mut renderer, &settings, seq, &seq.supervision, s, "supervise/")?;
+        write_transforms(
+            &intrinsics_file(cam, Some(obj.parts.len()), s.background, frames),
+            &root.join("supervise/transforms.json"),
+        )?;
+    }
 
     let mut novel_frames = vec![];
     for t in 0..s.states {

@@ -88,4 +88,46 @@ fn a_sample_is_a_capture_with_ground_truth_and_extras() {
     // Re-running skips the complete sample.
     let again = generate(&spec, dir.path(), &|_, _| {}).expect("generate");
     assert!(matches!(again[0].1, Outcome::Skipped));
+    // A damaged sample (a file gone) is written again, the same as before.
+    let mask = cap.frames[1].mask.clone().expect("mask");
+    let before = std::fs::read(&mask).expect("mask");
+    std::fs::remove_file(&mask).expect("rm");
+    let repaired = generate(&spec, dir.path(), &|_, _| {}).expect("generate");
+    assert!(matches!(repaired[0].1, Outcome::Written(_)));
+    assert_eq!(std::fs::read(&mask).expect("mask again"), before);
+}
+
+#[test]
+fn extra_supervision_views_leave_the_inputs_as_they_were() {
+    let plain = small_spec(vec![Category::Laptop]);
+    let mut extra = plain.clone();
+    extra.sample.supervision = 3;
+    let (a, b) = (tempfile::tempdir().expect("tmp"), tempfile::tempdir().expect("tmp"));
+    let out = generate(&plain, a.path(), &|_, _| {}).expect("generate");
+    generate(&extra, b.path(), &|_, _| {}).expect("generate");
+    let name = out[0].0.name();
+    let (fa, fb) = (files(&a.path().join(&name)), files(&b.path().join(&name)));
+    // Every file of the plain sample is there, byte for byte; the rest is
+    // under supervise/.
+    for (k, v) in &fa {
+        assert!(fb.get(k) == Some(v), "{k} differs");
+    }
+    assert!(fb.keys().filter(|k| !fa.contains_key(*k)).all(|k| k.starts_with("supervise/")));
+    let sup = Capture::read(b.path().join(&name).join("supervise")).expect("supervise/");
+    assert_eq!(sup.state_count, 2);
+    assert_eq!(sup.frames.len(), 6);
+    let inputs = Capture::read(b.path().join(&name)).expect("capture");
+    let parts = inputs.part_count.expect("part count");
+    for f in &sup.frames {
+        assert_eq!(f.part_images.len(), parts);
+        assert_eq!(image::image_dimensions(&f.part_images[0]).expect("dims"), (64, 64));
+        assert!(f.mask.is_some() && f.depth.is_none());
+        // not one of the input cameras
+        assert!(inputs.frames.iter().all(|i| {
+            (i.camera.world_from_camera.translation.vector
+                - f.camera.world_from_camera.translation.vector)
+                .norm()
+                > 1e-6
+        }));
+    }
 }

@@ -147,6 +147,42 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// The first non-finite number of an object (a box, joint, value, mesh
+/// vertex, texture coordinate or colour), named as `parts[k].…`: a
+/// prediction holding one is an error, never a score.
+pub fn first_non_finite(obj: &ArticulatedObject) -> Option<String> {
+    let bad = |v: &[f64]| v.iter().any(|x| !x.is_finite());
+    let bad32 = |v: &[f32]| v.iter().any(|x| !x.is_finite());
+    for (k, p) in obj.parts.iter().enumerate() {
+        let b = &p.bbox;
+        if bad(&[b.center.x, b.center.y, b.center.z, b.size.x, b.size.y, b.size.z]) {
+            return Some(format!("parts[{k}].bbox"));
+        }
+        if bad(&p.values) {
+            return Some(format!("parts[{k}].values"));
+        }
+        if let Some(j) = &p.joint {
+            if bad(&[j.axis.x, j.axis.y, j.axis.z, j.pivot.x, j.pivot.y, j.pivot.z])
+                || bad(&j.limits)
+            {
+                return Some(format!("parts[{k}].joint"));
+            }
+        }
+        if let Some(m) = &p.mesh {
+            if let Some(i) = m.positions.iter().position(|v| bad32(v)) {
+                return Some(format!("parts[{k}].mesh vertex {i}"));
+            }
+            if let Some(i) = m.uvs.iter().flatten().position(|v| bad32(v)) {
+                return Some(format!("parts[{k}].mesh texture coordinate {i}"));
+            }
+            if let Some(i) = m.colors.iter().flatten().position(|v| bad32(v)) {
+                return Some(format!("parts[{k}].mesh colour {i}"));
+            }
+        }
+    }
+    None
+}
+
 /// Gives every part without a mesh its box (grey, as `art-core` writes such
 /// parts), so that a reconstruction without meshes still renders and has a
 /// surface.
@@ -178,6 +214,12 @@ pub fn evaluate_objects(
                 "values has {} entries per part, the ground truth has {states} states",
                 pred.state_count()
             ),
+        });
+    }
+    if let Some(what) = first_non_finite(pred) {
+        return Err(EvalError::Mismatch {
+            path: pred_path.to_path_buf(),
+            message: format!("{what} holds a value that is not a finite number"),
         });
     }
     let mut m = Metrics::default();

@@ -106,10 +106,19 @@ fn squared_distance(a: &Point, b: &Point) -> f64 {
 /// summed, as pytorch3d and PARIS/DTA/ArtGS use); precision = share of
 /// predicted points whose (unsquared) nearest-neighbour distance to the truth
 /// is `≤ tau`, recall the converse, `F = 2PR/(P+R)`. `None` when either set is
-/// empty (the distance is undefined).
+/// empty (the distance is undefined). A point that is not finite makes the
+/// worst scores (infinite distance, F-score 0), never better ones.
 pub fn chamfer_and_fscore(pred: &[Point], gt: &[Point], tau: f64) -> Option<SurfaceScores> {
     if pred.is_empty() || gt.is_empty() {
         return None;
+    }
+    if pred.iter().chain(gt).flatten().any(|v| !v.is_finite()) {
+        return Some(SurfaceScores {
+            chamfer: f64::INFINITY,
+            fscore: 0.0,
+            precision: 0.0,
+            recall: 0.0,
+        });
     }
     let (d_pg, d_gp) =
         rayon::join(|| nearest_squared_distances(pred, gt), || nearest_squared_distances(gt, pred));

@@ -17,7 +17,9 @@ pub const PSNR_MAX_DB: f64 = 100.0;
 
 /// Peak signal-to-noise ratio of two images with values in `[0, 1]` (peak
 /// 1): `10·log10(1 / MSE)`, the MSE over every channel of every pixel.
-/// `f64::INFINITY` for identical images.
+/// `f64::INFINITY` for identical images. A value that is not finite counts
+/// as an error of the whole peak, so that no invalid pixel scores better
+/// than any valid one would.
 ///
 /// # Panics
 /// If the two slices differ in length or are empty.
@@ -33,7 +35,11 @@ pub fn psnr(a: &[f32], b: &[f32]) -> f64 {
         .zip(b)
         .map(|(&x, &y)| {
             let d = x as f64 - y as f64;
-            d * d
+            if d.is_finite() {
+                d * d
+            } else {
+                1.0
+            }
         })
         .sum();
     let mse = sse / a.len() as f64;

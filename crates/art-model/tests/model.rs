@@ -235,16 +235,67 @@ fn save_load_gives_identical_outputs_and_bad_files_fail() {
     let other = dir.path().join("o.safetensors");
     std::fs::copy(&path, &other).expect("copy");
     let wrong = ModelConfig { dim: 48, heads: 2, ..cfg.clone() };
-    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&wrong).expect("json"))
-        .expect("write");
-    assert!(checkpoint::load(&other, None, &dev).is_err());
+    checkpoint::write_config(&wrong, &other).expect("config");
+    let e = checkpoint::load(&other, None, &dev).expect_err("tensors of another shape");
+    assert!(e.to_string().contains("do not fit") && e.to_string().lines().count() == 1, "{e}");
     // A corrupt file.
     std::fs::write(&other, b"not safetensors").expect("write");
-    std::fs::write(checkpoint::config_path(&other), serde_json::to_string(&cfg).expect("json"))
-        .expect("write");
+    checkpoint::write_config(&cfg, &other).expect("config");
     assert!(checkpoint::load(&other, None, &dev).is_err());
     // Missing part count / too many parts.
     assert!(model.forward(&vs, cfg.slots + 1).is_err());
+}
+
+#[test]
+fn damaged_nan_filled_or_mismatched_weights_fail_at_load_naming_the_file() {
+    let dev = Device::flex();
+    let cfg = ModelConfig { articulation_readout: true, ..small_cfg() };
+    let model = ArtModel::new(&cfg, &dev).expect("model");
+    let dir = tempfile::tempdir().expect("tmp");
+    let path = dir.path().join("model.safetensors");
+    checkpoint::save(&model, &path).expect("save");
+    let json = std::fs::read_to_string(checkpoint::config_path(&path)).expect("json");
+    assert!(json.contains(checkpoint::WEIGHTS_SHA256_KEY), "{json}");
+    let good = std::fs::read(&path).expect("read");
+    // The byte range of the first float tensor's values.
+    let range = {
+        let st = safetensors::SafeTensors::deserialize(&good).expect("safetensors");
+        let (name, view) = st.tensors().into_iter().next().expect("a tensor");
+        let start = view.data().as_ptr() as usize - good.as_ptr() as usize;
+        (name, start..start + view.data().len())
+    };
+
+    // Flipped bytes: the checksum no longer matches.
+    let mut damaged = good.clone();
+    for b in &mut damaged[range.1.clone()].iter_mut().take(200) {
+        *b ^= 0x5a;
+    }
+    std::fs::write(&path, &damaged).expect("write");
+    let e = checkpoint::load(&path, None, &dev).expect_err("damaged").to_string();
+    assert!(e.contains("model.safetensors") && e.contains("damaged"), "{e}");
+
+    // NaN values with a checksum that fits them: named at load.
+    let mut nan = good.clone();
+    nan[range.1.start..range.1.start + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&path, &nan).expect("write");
+    checkpoint::write_config(&cfg, &path).expect("config");
+    let e = checkpoint::load(&path, None, &dev).expect_err("NaN").to_string();
+    assert!(e.contains("model.safetensors") && e.contains(&range.0) && e.contains("finite"), "{e}");
+
+    // A config edited to drop the readout: its tensors are not silently left out.
+    std::fs::write(&path, &good).expect("write");
+    let edited = ModelConfig { articulation_readout: false, ..cfg.clone() };
+    checkpoint::write_config(&edited, &path).expect("config");
+    let e = checkpoint::load(&path, None, &dev).expect_err("extra tensors").to_string();
+    assert!(e.contains("not used by the config") && e.contains("readout"), "{e}");
+
+    // No checksum at all: the error says what to add.
+    std::fs::write(checkpoint::config_path(&path), serde_json::to_string(&cfg).expect("json"))
+        .expect("write");
+    let e = checkpoint::load(&path, None, &dev).expect_err("no checksum").to_string();
+    assert!(e.contains(checkpoint::WEIGHTS_SHA256_KEY), "{e}");
+    checkpoint::write_config(&cfg, &path).expect("config");
+    checkpoint::load(&path, None, &dev).expect("the good weights load");
 }
 
 #[test]

@@ -70,6 +70,35 @@ pub struct ReconOptions {
     /// coarser resolution (halving the cells), so a noisy field cannot make
     /// meshes of millions of triangles.
     pub max_triangles: usize,
+    /// Told how far the long stages are (reading the frames, meshing the
+    /// parts), for a progress bar.
+    pub progress: Progress,
+}
+
+/// A progress hook of [`reconstruct`]: called with the stage's name, the
+/// items done and the items in all, after each frame read and part meshed.
+#[derive(Clone, Default)]
+pub struct Progress(Option<std::sync::Arc<ProgressFn>>);
+
+/// The function behind a [`Progress`]: `(stage, done, all)`.
+pub type ProgressFn = dyn Fn(&str, usize, usize) + Send + Sync;
+
+impl Progress {
+    pub fn new(f: impl Fn(&str, usize, usize) + Send + Sync + 'static) -> Self {
+        Progress(Some(std::sync::Arc::new(f)))
+    }
+
+    fn report(&self, stage: &str, done: usize, all: usize) {
+        if let Some(f) = &self.0 {
+            f(stage, done, all);
+        }
+    }
+}
+
+impl std::fmt::Debug for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() { "Progress(hook)" } else { "Progress(none)" })
+    }
 }
 
 impl Default for ReconOptions {
@@ -79,6 +108,7 @@ impl Default for ReconOptions {
             mesh_res: 96,
             texture_size: 512,
             max_triangles: 40_000,
+            progress: Progress::default(),
         }
     }
 }
@@ -113,24 +143,7 @@ pub fn load_weights(dir: &Path, device: &Device) -> Result<Weights, ReconError> 
         ));
     }
     let mut decoder = field.init(device);
-    let dec = dir.join("decoder.safetensors");
-    if !dec.is_file() {
-        return Err(bad(&dec, "file does not exist".into()));
-    }
-    let mut store = SafetensorsStore::from_file(&dec).allow_partial(false);
-    let r = decoder
-        .load_from(&mut store)
-        .map_err(|e| bad(&dec, format!("corrupt or incompatible weights: {e}")))?;
-    if !r.errors.is_empty() || !r.missing.is_empty() {
-        return Err(bad(
-            &dec,
-            format!(
-                "weights do not fit the decoder ({} errors, {} missing)",
-                r.errors.len(),
-                r.missing.len()
-            ),
-        ));
-    }
+    art_model::checkpoint::load_module(&mut decoder, &dir.join("decoder.safetensors"))?;
     Ok(Weights { model, decoder })
 }
 
@@ -253,6 +266,15 @@ pub fn object_from_output(
     ArticulatedObject { radius: cfg.radius, category: None, parts }
 }
 
+/// Longest image side kept when reading a capture: larger images are
+/// shrunk as they are read (the network sees a crop of the object resized to
+/// its input size, far below this).
+pub const READ_MAX_SIDE: u32 = 1024;
+/// The object must cover at least this many pixels of every input image…
+pub const MIN_OBJECT_PIXELS: f64 = 16.0;
+/// …and at least this fraction of it; less is an empty or failed mask.
+pub const MIN_OBJECT_FRACTION: f64 = 1e-4;
+
 /// Reconstructs the capture at `capture_dir` with `weights`.
 pub fn reconstruct(
     capture_dir: &Path,
@@ -293,22 +315,45 @@ pub fn reconstruct(
     let mut images = Vec::with_capacity(cap.frames.len());
     let mut warnings = vec![];
     for i in 0..cap.frames.len() {
-        let img = cap.load_image(i)?;
-        if frame_mask(&img, cap.background).1 && warnings.is_empty() {
+        let (img, camera) = cap.load_image_at_most(i, READ_MAX_SIDE)?;
+        let (mask, estimated) = frame_mask(&img, cap.background);
+        if estimated && warnings.is_empty() {
             warnings.push(format!(
                 "{}: no masks (neither masks/ nor alpha); segmenting against the background colour",
                 capture_dir.display()
             ));
         }
-        images.push(img);
+        let covered = mask.iter().filter(|&&m| m > 0.5).count() as f64;
+        let area = covered / mask.len().max(1) as f64;
+        if covered < MIN_OBJECT_PIXELS || area < MIN_OBJECT_FRACTION {
+            let frame = &cap.frames[i];
+            let source = frame.mask.as_ref().unwrap_or(&frame.image);
+            return Err(art_core::Error::field(
+                &json,
+                format!("frames[{i}]"),
+                format!(
+                    "the object covers {:.2}% of {} ({}×{} px{}); there is nothing to reconstruct \
+                     (at least {MIN_OBJECT_PIXELS} px and {}% are needed)",
+                    100.0 * area,
+                    source.display(),
+                    img.width,
+                    img.height,
+                    if estimated { ", mask estimated against the background colour" } else { "" },
+                    100.0 * MIN_OBJECT_FRACTION
+                ),
+            )
+            .into());
+        }
+        images.push((img, camera));
+        opts.progress.report("reading frames", i + 1, cap.frames.len());
     }
     let t_read = start.elapsed().as_secs_f64();
     let t0 = Instant::now();
     let views: Vec<View> = images
         .iter()
         .zip(&cap.frames)
-        .map(|(img, f)| {
-            let p = prepare_view(img, &f.camera, cap.background, cfg.image_size);
+        .map(|((img, camera), f)| {
+            let p = prepare_view(img, camera, cap.background, cfg.image_size);
             View { rgb: p.rgb, camera: p.camera, state: f.state }
         })
         .collect();
@@ -384,6 +429,7 @@ pub fn reconstruct(
         prof.triangles = mesh.triangles.len();
         object.parts[k].mesh = Some(mesh);
         mesh_profile.push(prof);
+        opts.progress.report("meshing parts", k + 1, parts);
     }
     let t_mesh = t0.elapsed().as_secs_f64();
     Ok(Reconstruction {
@@ -623,9 +669,12 @@ pub fn load_field(path: &Path, device: &Device) -> Result<FieldFile, ReconError>
         decoder: config.init(device),
     };
     let mut store = SafetensorsStore::from_file(path).allow_partial(false);
-    let r = field
-        .load_from(&mut store)
-        .map_err(|e| bad(format!("corrupt or incompatible field: {e}")))?;
+    let r = field.load_from(&mut store).map_err(|e| {
+        bad(format!(
+            "corrupt or incompatible field: {}",
+            art_model::checkpoint::first_line(&e.to_string())
+        ))
+    })?;
     if !r.errors.is_empty() || !r.missing.is_empty() {
         return Err(bad(format!(
             "tensors do not fit the field ({} errors, {} missing: {:?})",

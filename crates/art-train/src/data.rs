@@ -206,39 +206,74 @@ pub fn load_inputs(dir: &Path, cfg: &ModelConfig) -> Result<SampleInputs, Error>
     })
 }
 
-/// Reads a sample folder for training with the model's config.
-pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> {
-    let (cap, gt) = read_capture_and_gt(dir, cfg)?;
+/// The supervision views of a capture's frames: each frame's part images,
+/// with its camera scaled to their resolution.
+fn supervision_views(
+    cap: &Capture,
+    parts: usize,
+    json: &Path,
+) -> Result<Vec<SupervisionView>, Error> {
     let mut views = Vec::with_capacity(cap.frames.len());
-    let mut supervision = Vec::with_capacity(cap.frames.len());
     for (i, f) in cap.frames.iter().enumerate() {
-        views.push(input_view(&cap, i, cfg)?);
-        if f.part_images.len() != gt.parts.len() {
+        if f.part_images.len() != parts {
             return Err(Error::field(
-                dir.join("transforms.json"),
+                json,
                 format!("frames[{i}].part_paths"),
-                format!("has {} images, the object {} parts", f.part_images.len(), gt.parts.len()),
+                format!("has {} images, the object {parts} parts", f.part_images.len()),
             ));
         }
-        let mut parts = Vec::with_capacity(gt.parts.len());
+        let mut images = Vec::with_capacity(parts);
         let (mut w, mut h) = (0, 0);
         for p in &f.part_images {
             let (pw, ph, px) = load_rgba(p)?;
-            (w, h) = (pw, ph);
-            parts.push(px);
+            if images.is_empty() {
+                (w, h) = (pw, ph);
+            } else if (pw, ph) != (w, h) {
+                return Err(Error::field(
+                    p,
+                    "size",
+                    format!("is {pw}×{ph}, the frame's other part images {w}×{h}"),
+                ));
+            }
+            images.push(px);
         }
         let scale = w as f64 / f.camera.intrinsics.width as f64;
         let camera = Camera {
             intrinsics: f.camera.intrinsics.cropped_resized(0.0, 0.0, scale, w as u32, h as u32),
             ..f.camera
         };
-        supervision.push(SupervisionView { camera, state: f.state, width: w, height: h, parts });
+        views.push(SupervisionView { camera, state: f.state, width: w, height: h, parts: images });
+    }
+    Ok(views)
+}
+
+/// Reads a sample folder for training with the model's config: the input
+/// views, and as supervision their per-part images and those of the
+/// sample's extra supervision views (`supervise/`, when it has them).
+pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> {
+    let (cap, gt) = read_capture_and_gt(dir, cfg)?;
+    let views =
+        (0..cap.frames.len()).map(|i| input_view(&cap, i, cfg)).collect::<Result<_, _>>()?;
+    let parts = gt.parts.len();
+    let mut supervision = supervision_views(&cap, parts, &dir.join("transforms.json"))?;
+    let extra = dir.join("supervise");
+    let extra_json = extra.join("transforms.json");
+    if extra_json.is_file() {
+        let cap = Capture::read(&extra)?;
+        if cap.state_count > cfg.states {
+            return Err(Error::field(
+                &extra_json,
+                "frames[].state",
+                format!("the sample has {} states, the model {}", cap.state_count, cfg.states),
+            ));
+        }
+        supervision.extend(supervision_views(&cap, parts, &extra_json)?);
     }
     Ok(TrainSample {
         dir: dir.to_path_buf(),
         category: gt.category.clone(),
         views,
-        parts: gt.parts.len(),
+        parts,
         targets: targets_of(&gt, cfg),
         supervision,
         background: cap.background,

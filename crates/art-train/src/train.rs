@@ -676,7 +676,10 @@ struct RunState {
 }
 
 fn ck_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
-    TrainError::Checkpoint { path: path.to_path_buf(), message: e.to_string() }
+    TrainError::Checkpoint {
+        path: path.to_path_buf(),
+        message: art_model::checkpoint::first_line(&e.to_string()),
+    }
 }
 
 impl Trainer {
@@ -693,7 +696,15 @@ impl Trainer {
     ) -> Result<Self, TrainError> {
         let mut cfg = cfg;
         let ckpt = run.join("checkpoint");
-        let resuming = resume && ckpt.join("state.json").is_file();
+        let resuming = resume;
+        if resume && !ckpt.join("state.json").is_file() {
+            return Err(TrainError::Invalid(format!(
+                "--resume: {} has no checkpoint to continue ({} is missing); start the run \
+                 without --resume",
+                run.display(),
+                ckpt.join("state.json").display()
+            )));
+        }
         if resuming {
             // A run keeps the network it started with: a preset whose
             // defaults changed since (e.g. `tiny` gaining `plane_refine`)
@@ -761,14 +772,15 @@ impl Trainer {
         };
         if resuming {
             t.load_checkpoint(&ckpt)?;
+            // The steps run after this checkpoint (before a kill) are run
+            // again: their lines go, so that each step is logged once.
+            truncate_metrics(&run.join("metrics.jsonl"), t.step)?;
         } else if let Some(init) = init {
-            let mut store = SafetensorsStore::from_file(init).allow_partial(false);
-            t.net.model.load_from(&mut store).map_err(|e| ck_err(init, e))?;
+            art_model::checkpoint::load_module(&mut t.net.model, init)?;
             // The field decoder of the same checkpoint, when it is there.
             let decoder = init.with_file_name("decoder.safetensors");
             if decoder.is_file() {
-                let mut store = SafetensorsStore::from_file(&decoder).allow_partial(false);
-                t.net.decoder.load_from(&mut store).map_err(|e| ck_err(&decoder, e))?;
+                art_model::checkpoint::load_module(&mut t.net.decoder, &decoder)?;
             }
         }
         let cfg_text = serde_json::to_string_pretty(&t.cfg).map_err(|e| ck_err(run, e))?;
@@ -883,7 +895,7 @@ impl Trainer {
         // with ids, optimizer, step: `weights/tiny/resume`) has no exported
         // weights yet; export them, so that `RUN/checkpoint` is a weights
         // folder (`art refit --weights`) even when no step is left to run.
-        if !self.run.join("checkpoint").join("model.safetensors").is_file() {
+        if self.step > 0 && !self.run.join("checkpoint").join("model.safetensors").is_file() {
             self.save_checkpoint()?;
         }
         let log_path = self.run.join("metrics.jsonl");
@@ -920,8 +932,7 @@ impl Trainer {
         art_model::checkpoint::save(&self.net.model, &p.join("model.safetensors"))?;
         let mut store = SafetensorsStore::from_file(p.join("decoder.safetensors")).overwrite(true);
         self.net.decoder.save_into(&mut store).map_err(|e| ck_err(p, e))?;
-        let field = serde_json::to_string_pretty(&self.cfg.field).map_err(|e| ck_err(p, e))?;
-        std::fs::write(p.join("decoder.json"), field).map_err(|e| art_core::Error::io(p, e))?;
+        art_model::checkpoint::write_config(&self.cfg.field, &p.join("decoder.safetensors"))?;
         // The burnpack copy keeps the parameter ids the optimizer state is
         // keyed by; the safetensors files are the exported weights.
         let mut pack =
@@ -958,6 +969,29 @@ impl Trainer {
         self.rng = state.rng;
         Ok(())
     }
+}
+
+/// Keeps the lines of `metrics.jsonl` for steps before `step` (and any line
+/// it cannot read as a step, which it leaves for the reader to report).
+fn truncate_metrics(path: &Path, step: usize) -> Result<(), TrainError> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
+    let kept: Vec<&str> = text
+        .lines()
+        .filter(|line| {
+            let at = serde_json::from_str::<serde_json::Value>(line)
+                .ok()
+                .and_then(|v| v.get("step").and_then(serde_json::Value::as_u64));
+            at.is_none_or(|s| (s as usize) < step)
+        })
+        .collect();
+    if kept.len() < text.lines().count() {
+        let mut body = kept.join("\n");
+        if !body.is_empty() {
+            body.push('\n');
+        }
+        art_core::atomic::write_file(path, body.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Waits for the device's queued work (for the step's time split).

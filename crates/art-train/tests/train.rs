@@ -149,11 +149,74 @@ fn a_resumed_run_reaches_the_same_parameters() {
     };
     assert_eq!(read(&seeded), read(&saved), "the exported weights of step 3");
 
-    let mut b = Trainer::new(first, &data, &split_dir, true, None, dev()).expect("resume");
+    // As if killed at step 5: steps 3 and 4 were logged after the checkpoint.
+    let log = split_dir.join("metrics.jsonl");
+    let lines = std::fs::read_to_string(&log).expect("metrics");
+    let last = lines.lines().last().expect("a line").to_string();
+    let mut killed = lines.clone();
+    for step in [3, 4] {
+        killed.push_str(&last.replacen("\"step\":2", &format!("\"step\":{step}"), 1));
+        killed.push('\n');
+    }
+    std::fs::write(&log, killed).expect("write");
+    let mut b = Trainer::new(first.clone(), &data, &split_dir, true, None, dev()).expect("resume");
     assert_eq!(b.step, 3);
+    assert_eq!(std::fs::read_to_string(&log).expect("metrics"), lines, "truncated to step 3");
     b.run(&mut |_| {}).expect("run");
+    let logged: Vec<u64> = std::fs::read_to_string(&log)
+        .expect("metrics")
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).expect("json")["step"]
+                .as_u64()
+                .expect("step")
+        })
+        .collect();
+    assert_eq!(logged, (0..steps as u64).collect::<Vec<_>>(), "each step logged once");
+
+    // --resume of a run that is not there is an error, and a new run writes
+    // no checkpoint before its first step.
+    let missing = root.path().join("missing");
+    let e = Trainer::new(first.clone(), &data, &missing, true, None, dev()).expect_err("no run");
+    assert!(e.to_string().contains("no checkpoint to continue"), "{e}");
+    let fresh = root.path().join("fresh");
+    let mut f = Trainer::new(first, &data, &fresh, false, None, dev()).expect("trainer");
+    f.run_until(0, &mut |_| {}).expect("no steps");
+    assert!(!fresh.join("checkpoint").exists(), "no untrained checkpoint");
     let (p, q) = (parameters(&straight), parameters(&b));
     assert_eq!(p.len(), q.len());
     let max = p.iter().zip(&q).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
     assert_eq!(max, 0.0, "resumed parameters differ by up to {max}");
+}
+
+#[test]
+fn extra_supervision_views_are_fitted_but_not_inputs() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = DatasetSpec {
+        categories: vec![Category::Microwave],
+        count: 1,
+        seed: 0,
+        split: Split::Train,
+        sequences: 1,
+        sample: SampleSettings {
+            views: 2,
+            states: 2,
+            novel: 0,
+            supervision: 3,
+            res: 32,
+            sup_res: 48,
+            ..Default::default()
+        },
+    };
+    generate(&spec, dir.path(), &|_, _| {}).expect("generate");
+    let sample_dir = art_train::data::sample_dirs(dir.path()).expect("samples").remove(0);
+    let s = art_train::data::load_sample(&sample_dir, &ModelConfig::tiny()).expect("sample");
+    assert_eq!(s.views.len(), 4, "the inputs are the capture's frames only");
+    assert_eq!(s.supervision.len(), 4 + 6, "inputs first, then supervise/");
+    for (i, v) in s.supervision.iter().enumerate() {
+        assert_eq!((v.width, v.height, v.parts.len()), (48, 48, s.parts));
+        assert_eq!(v.camera.intrinsics.width, 48, "camera at the supervision resolution");
+        let state = if i < 4 { i / 2 } else { (i - 4) / 3 };
+        assert_eq!(v.state, state, "view {i}");
+    }
 }

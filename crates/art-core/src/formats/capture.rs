@@ -106,6 +106,13 @@ pub struct FrameImage {
     pub mask: Option<Vec<f32>>,
 }
 
+/// Most frames a capture may have (README, "Input limits").
+pub const MAX_FRAMES: usize = 256;
+/// Most articulation states a capture may show.
+pub const MAX_STATES: usize = 16;
+/// Longest image side a capture may declare, in pixels.
+pub const MAX_IMAGE_SIDE: u32 = 8192;
+
 /// Tolerance on `RᵀR = I` for a camera matrix to count as rigid.
 const RIGID_TOLERANCE: f64 = 1e-4;
 
@@ -160,6 +167,12 @@ impl Capture {
         let bad = |field: String, msg: String| Error::field(json, field, msg);
         if file.frames.is_empty() {
             return Err(bad("frames".into(), "a capture needs at least one frame".into()));
+        }
+        if file.frames.len() > MAX_FRAMES {
+            return Err(bad(
+                "frames".into(),
+                format!("{} frames; art reads at most {MAX_FRAMES}", file.frames.len()),
+            ));
         }
         let part_count = match file.part_count {
             None => None,
@@ -245,20 +258,49 @@ impl Capture {
         self.frames.iter().enumerate().filter(move |(_, f)| f.state == t).map(|(i, _)| i)
     }
 
-    /// Decodes frame `i`'s image and mask.
+    /// Decodes frame `i`'s image and mask, at full size.
     pub fn load_image(&self, i: usize) -> Result<FrameImage> {
+        Ok(self.load_image_at_most(i, u32::MAX)?.0)
+    }
+
+    /// Decodes frame `i`'s image and mask, shrunk (area filter) so that its
+    /// longer side is at most `max_side`, with the camera of the pixels it
+    /// returns (the frame's, scaled to the new size). Shrinking as it reads
+    /// keeps a capture of huge images from taking gigabytes.
+    pub fn load_image_at_most(&self, i: usize, max_side: u32) -> Result<(FrameImage, Camera)> {
         let frame = &self.frames[i];
-        let img = image::open(&frame.image)
-            .map_err(|source| Error::Image { path: frame.image.clone(), source })?;
-        let (w, h) = (img.width(), img.height());
+        let open = |path: &Path| {
+            image::open(path).map_err(|source| Error::Image { path: path.to_path_buf(), source })
+        };
+        let mut img = open(&frame.image)?;
+        let (w0, h0) = (img.width(), img.height());
+        let longer = w0.max(h0);
+        let (w, h) = if longer > max_side {
+            let s = f64::from(max_side) / f64::from(longer);
+            let side = |v: u32| ((f64::from(v) * s).round() as u32).max(1);
+            (side(w0), side(h0))
+        } else {
+            (w0, h0)
+        };
+        let filter = image::imageops::FilterType::Triangle;
+        if (w, h) != (w0, h0) {
+            img = img.resize_exact(w, h, filter);
+        }
+        let mut camera = frame.camera;
+        let (sx, sy) = (f64::from(w) / f64::from(w0), f64::from(h) / f64::from(h0));
+        let k = &mut camera.intrinsics;
+        (k.fl_x, k.cx, k.fl_y, k.cy, k.width, k.height) =
+            (k.fl_x * sx, k.cx * sx, k.fl_y * sy, k.cy * sy, w, h);
         let has_alpha = img.color().has_alpha();
         let rgba = img.to_rgba32f();
         let rgb: Vec<f32> = rgba.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
         let mask = match &frame.mask {
             Some(path) => {
-                let m = image::open(path)
-                    .map_err(|source| Error::Image { path: path.clone(), source })?
-                    .to_luma8();
+                let mut m = open(path)?;
+                if (m.width(), m.height()) != (w, h) {
+                    m = m.resize_exact(w, h, filter);
+                }
+                let m = m.to_luma8();
                 Some(m.pixels().map(|p| if p[0] > 127 { 1.0 } else { 0.0 }).collect())
             }
             None if has_alpha => {
@@ -266,7 +308,7 @@ impl Capture {
             }
             None => None,
         };
-        Ok(FrameImage { width: w, height: h, rgb, mask })
+        Ok((FrameImage { width: w, height: h, rgb, mask }, camera))
     }
 }
 
@@ -294,6 +336,14 @@ fn frame_camera(file: &TransformsFile, i: usize, json: &Path) -> Result<(Camera,
     let h = f.h.or(file.h).ok_or_else(|| {
         bad(field("h"), "missing (neither in the frame nor at the top level)".into())
     })?;
+    for (name, side) in [("w", w), ("h", h)] {
+        if side == 0 || side > MAX_IMAGE_SIDE {
+            return Err(bad(
+                field(name),
+                format!("image side {side} px is outside 1..={MAX_IMAGE_SIDE}"),
+            ));
+        }
+    }
     let fl_from_angle = file.camera_angle_x.map(|a| 0.5 * w as f64 / (0.5 * a).tan());
     let fl_x = pick(f.fl_x, file.fl_x.or(fl_from_angle), "fl_x")?;
     let fl_y = pick(f.fl_y, file.fl_y, "fl_y").or_else(|_| pick(None, Some(fl_x), "fl_y"))?;
@@ -307,9 +357,12 @@ fn frame_camera(file: &TransformsFile, i: usize, json: &Path) -> Result<(Camera,
     }
     let state = match f.state {
         None => 0,
-        Some(s) if s >= 0 => s as usize,
+        Some(s) if (0..MAX_STATES as i64).contains(&s) => s as usize,
         Some(s) => {
-            return Err(bad(field("state"), format!("must be a 0-based state index, got {s}")))
+            return Err(bad(
+                field("state"),
+                format!("must be a 0-based state index below {MAX_STATES}, got {s}"),
+            ))
         }
     };
     Ok((

@@ -83,6 +83,10 @@ fn write_texture_png(tex: &Texture, path: &Path) -> Result<()> {
 /// file's own order for files our writer made. Where every face uses the same
 /// index for position and texture coordinate, the faster multi-index path
 /// is taken.
+///
+/// Read strictly: a file that is not UTF-8 text, a vertex, texture
+/// coordinate, normal or vertex colour that is not a finite number, and a
+/// mesh without triangles are errors that name the file (and the line).
 pub fn read_obj(path: &Path) -> Result<TriMesh> {
     if !path.is_file() {
         return Err(Error::io(
@@ -90,6 +94,7 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
             std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file does not exist"),
         ));
     }
+    check_obj_numbers(path)?;
     let load = |single_index: bool| {
         let opts = tobj::LoadOptions { single_index, triangulate: true, ..Default::default() };
         tobj::load_obj(path, &opts)
@@ -101,6 +106,12 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
         .all(|m| m.mesh.texcoord_indices.is_empty() || m.mesh.texcoord_indices == m.mesh.indices);
     if !shared_indices {
         (models, materials) = load(true)?;
+    }
+    if models.iter().all(|m| m.mesh.indices.is_empty()) {
+        return Err(Error::Obj {
+            path: path.to_path_buf(),
+            message: "no triangles (an OBJ mesh needs `f` lines)".into(),
+        });
     }
     let mut mesh = TriMesh::default();
     let mut colors: Vec<[f32; 3]> = Vec::new();
@@ -150,4 +161,75 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
         }
     }
     Ok(mesh)
+}
+
+/// The pre-pass of [`read_obj`]: every `v`, `vt` and `vn` line holds only
+/// finite numbers (a parser would read `nan` as a number, and `inf` too).
+fn check_obj_numbers(path: &Path) -> Result<()> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| Error::Obj {
+        path: path.to_path_buf(),
+        message: format!("not a text file ({e})"),
+    })?;
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        let (what, least) = match words.next() {
+            Some("v") => ("vertex", 3),
+            Some("vt") => ("texture coordinate", 1),
+            Some("vn") => ("normal", 3),
+            _ => continue,
+        };
+        let bad = |m: String| Error::Obj {
+            path: path.to_path_buf(),
+            message: format!("line {}: {what}: {m}", i + 1),
+        };
+        let mut count = 0;
+        for w in words {
+            // As f32, the precision a mesh keeps: 1e39 is finite as f64, not as f32.
+            match w.parse::<f32>() {
+                Ok(v) if v.is_finite() => count += 1,
+                _ => return Err(bad(format!("`{w}` is not a finite number"))),
+            }
+        }
+        if count < least {
+            return Err(bad(format!("{count} numbers, at least {least} needed")));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> std::result::Result<TriMesh, String> {
+        let dir = tempfile::tempdir().expect("tmp");
+        let p = dir.path().join("m.obj");
+        std::fs::write(&p, text).expect("write");
+        read_obj(&p).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn non_finite_numbers_and_meshes_without_faces_are_errors() {
+        let good = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
+        assert_eq!(read(good).expect("good").triangles.len(), 1);
+        for (text, says) in [
+            (good.replace("vt 1 0", "vt nan nan"), "line 5: texture coordinate: `nan`"),
+            (good.replace("v 1 0 0", "v 1 inf 0"), "line 2: vertex: `inf`"),
+            (good.replace("v 1 0 0", "v 1 0 0 NaN 0.5 0.5"), "line 2: vertex: `NaN`"),
+            (good.replace("v 1 0 0", "v 1 0"), "line 2: vertex: 2 numbers"),
+            // finite as f64, infinite as the f32 a mesh keeps (found by art-fuzz)
+            (good.replace("v 1 0 0", "v 1 0 -0.06e309"), "line 2: vertex: `-0.06e309`"),
+            ("v 0 0 0\nv 1 0 0\n".to_string(), "no triangles"),
+            (String::new(), "no triangles"),
+            ("root:x:0:0:root:/root:/bin/bash\n".to_string(), "no triangles"),
+        ] {
+            let e = read(&text).expect_err(&text);
+            assert!(e.contains("m.obj") && e.contains(says), "{text:?}: {e}");
+        }
+        let dir = tempfile::tempdir().expect("tmp");
+        let p = dir.path().join("b.obj");
+        std::fs::write(&p, [0xff, 0xfe, 0x00, 0x80]).expect("write");
+        assert!(read_obj(&p).expect_err("binary").to_string().contains("not a text file"));
+    }
 }

@@ -120,6 +120,21 @@ pub fn read_urdf_joints(path: &Path) -> Result<Vec<UrdfJoint>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let robot = urdf_rs::read_from_string(&text)
         .map_err(|e| Error::Urdf { path: path.to_path_buf(), message: e.to_string() })?;
+    // Every number a joint gives must be finite (the reader accepts `inf`).
+    for j in &robot.joints {
+        let fields: [(&str, &[f64]); 4] = [
+            ("origin xyz", &j.origin.xyz[..]),
+            ("origin rpy", &j.origin.rpy[..]),
+            ("axis xyz", &j.axis.xyz[..]),
+            ("limit", &[j.limit.lower, j.limit.upper, j.limit.effort, j.limit.velocity]),
+        ];
+        if let Some((field, _)) = fields.iter().find(|(_, v)| v.iter().any(|x| !x.is_finite())) {
+            return Err(Error::Urdf {
+                path: path.to_path_buf(),
+                message: format!("joint `{}`: {field} holds a value that is not finite", j.name),
+            });
+        }
+    }
     Ok(robot
         .joints
         .iter()

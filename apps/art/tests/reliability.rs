@@ -1,0 +1,296 @@
+//! Integration tests through the `art` binary for what it guarantees on
+//! careless or hostile input (README, "What art guarantees"): `-o` never
+//! deletes data that is not ours, invalid numbers are errors that never score
+//! well, and failed commands leave nothing behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn art_in(cwd: &Path, args: &[&str]) -> Output {
+    // As a user runs it: no backtraces under the error message.
+    Command::new(env!("CARGO_BIN_EXE_art"))
+        .current_dir(cwd)
+        .env_remove("RUST_BACKTRACE")
+        .env_remove("RUST_LIB_BACKTRACE")
+        .args(args)
+        .output()
+        .expect("run art")
+}
+
+fn ok(cwd: &Path, args: &[&str]) -> String {
+    let out = art_in(cwd, args);
+    assert!(out.status.success(), "art {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn fails(cwd: &Path, args: &[&str]) -> String {
+    let out = art_in(cwd, args);
+    assert!(!out.status.success(), "art {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// The names in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .expect("ls")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// One small generated test sample in `dir/g`; returns its path.
+fn sample(dir: &Path) -> PathBuf {
+    let g = dir.join("g");
+    let args = ["generate", "--category", "microwave", "--count", "1", "--views", "2"];
+    let small = ["--novel", "1", "--res", "32", "--sup-res", "32", "--split", "test", "-o", "g"];
+    ok(dir, &[&args[..], &small[..]].concat());
+    std::fs::read_dir(&g).expect("ls").flatten().next().expect("sample").path()
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for e in std::fs::read_dir(from).expect("ls").flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).expect("copy");
+        }
+    }
+}
+
+#[test]
+fn output_folders_never_replace_inputs_or_data_that_is_not_ours() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let c = sample(d);
+
+    // The input itself: refused before any work, the capture intact.
+    copy_dir(&c, &d.join("cap"));
+    let before = names(&d.join("cap"));
+    let err = fails(d, &["reconstruct", "cap", "-o", "cap"]);
+    assert!(err.contains("holds the input"), "{err}");
+    assert_eq!(names(&d.join("cap")), before);
+    // A folder that holds the input, even with --force.
+    copy_dir(&c, &d.join("p/cap"));
+    std::fs::write(d.join("p/keep"), "x").expect("write");
+    let err = fails(d, &["reconstruct", "p/cap", "-o", "p", "--force"]);
+    assert!(err.contains("holds the input"), "{err}");
+    assert_eq!(names(&d.join("p")), ["cap", "keep"]);
+    // The current folder.
+    let err = fails(&d.join("p"), &["reconstruct", "cap", "-o", "."]);
+    assert!(err.contains("current folder"), "{err}");
+    let err = fails(&d.join("p/cap"), &["reconstruct", ".", "-o", ".."]);
+    assert!(err.contains("current folder"), "{err}");
+
+    // Someone's data: refused unless --force.
+    std::fs::create_dir(d.join("data")).expect("mkdir");
+    std::fs::write(d.join("data/f"), "x").expect("write");
+    let err = fails(d, &["export-example", "-o", "data"]);
+    assert!(err.contains("not an art output") && err.contains("--force"), "{err}");
+    assert_eq!(names(&d.join("data")), ["f"]);
+    ok(d, &["export-example", "-o", "data", "--force"]);
+    assert!(!d.join("data/f").exists() && d.join("data/parts.json").is_file());
+    // A file is never replaced by a folder.
+    let err = fails(d, &["export-example", "-o", "data/parts.json", "--force"]);
+    assert!(err.contains("not a folder"), "{err}");
+
+    // Our own outputs are replaced; an output into its own input is not.
+    ok(d, &["export-example", "-o", "ex"]);
+    assert!(d.join("ex").join(art_core::atomic::OUTPUT_MARKER).is_file());
+    ok(d, &["export-example", "-o", "ex"]);
+    let err = fails(d, &["pose", "ex", "--state", "1", "-o", "ex"]);
+    assert!(err.contains("holds the input"), "{err}");
+    assert!(d.join("ex/parts.json").is_file());
+    ok(d, &["pose", "ex", "--state", "1", "-o", "posed"]);
+    let err = fails(d, &["pose", "posed", "--state", "1", "-o", "posed"]);
+    assert!(err.contains("holds the input"), "{err}");
+
+    // Nothing is left beside the outputs: no temporary folders, no locks.
+    let left: Vec<String> = names(d).into_iter().filter(|n| n.starts_with('.')).collect();
+    assert!(left.is_empty(), "{left:?}");
+
+    // --help says what -o does to an existing folder.
+    let help = ok(d, &["reconstruct", "--help"]);
+    assert!(help.contains("--force") && help.contains("replaced only if"), "{help}");
+}
+
+#[test]
+fn invalid_meshes_are_errors_that_name_the_file_and_line_and_never_score() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let c = sample(d);
+    let cs = c.to_str().expect("utf-8");
+    // A correct prediction (the truth itself) scores.
+    ok(d, &["eval", &format!("{cs}/gt"), cs]);
+
+    let mesh = "meshes/part_1.obj";
+    let text = std::fs::read_to_string(c.join("gt").join(mesh)).expect("obj");
+    // The text with its first `v` line replaced, and that line's number.
+    let with_vertex = |v: &str| -> (String, usize) {
+        let k = text.lines().position(|l| l.starts_with("v ")).expect("a vertex");
+        let lines: Vec<&str> =
+            text.lines().enumerate().map(|(i, l)| if i == k { v } else { l }).collect();
+        (lines.join("\n"), k + 1)
+    };
+    let (nan, nan_line) = with_vertex("v nan nan nan");
+    let (inf, inf_line) = with_vertex("v inf 0 0 0.5 0.5 0.5");
+    let cases: Vec<(&str, String, String)> = vec![
+        ("a NaN vertex", nan, format!("line {nan_line}")),
+        ("an infinite vertex", inf, format!("line {inf_line}")),
+        ("an empty file", String::new(), "no triangles".into()),
+        (
+            "vertices only",
+            text.lines().filter(|l| !l.starts_with("f ")).collect::<Vec<_>>().join("\n"),
+            "no triangles".into(),
+        ),
+        ("garbage", "\u{1}\u{2} this is not a mesh\n".into(), mesh.into()),
+        ("a password file", "root:x:0:0:root:/root:/bin/bash\n".into(), mesh.into()),
+    ];
+    for (what, content, expected) in cases {
+        let bad = d.join("bad");
+        let _ = std::fs::remove_dir_all(&bad);
+        copy_dir(&c.join("gt"), &bad);
+        std::fs::write(bad.join(mesh), content).expect("write");
+        let out = art_in(d, &["eval", "bad", cs, "--json", "m.json"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{what}: scored {}", String::from_utf8_lossy(&out.stdout));
+        assert!(err.contains("part_1.obj") && err.contains(&expected), "{what}: {err}");
+        assert!(!d.join("m.json").exists(), "{what}: no metrics are written");
+    }
+    // Non-UTF-8 bytes: "not a text file".
+    let bad = d.join("bad");
+    std::fs::write(bad.join(mesh), [0xff_u8, 0xfe, 0x00, 0x80]).expect("write");
+    let err = fails(d, &["eval", "bad", cs]);
+    assert!(err.contains("part_1.obj") && err.contains("not a text file"), "{err}");
+
+    // --json naming a folder fails and leaves nothing behind.
+    std::fs::create_dir(d.join("j")).expect("mkdir");
+    let err = fails(d, &["eval", &format!("{cs}/gt"), cs, "--json", "j"]);
+    assert!(err.contains("is a folder"), "{err}");
+    let left: Vec<String> = names(d).into_iter().filter(|n| n.starts_with('.')).collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+/// The bundled weights folder.
+fn bundled_weights() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights/tiny")
+}
+
+#[test]
+fn damaged_weights_and_empty_captures_are_errors_before_any_output() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let c = sample(d);
+    let cs = c.to_str().expect("utf-8");
+
+    // 200 flipped bytes in the weights: the checksum says so, naming the file.
+    let w = d.join("w");
+    copy_dir(&bundled_weights(), &w);
+    let path = w.join("model.safetensors");
+    let mut bytes = std::fs::read(&path).expect("weights");
+    let n = bytes.len();
+    for b in &mut bytes[n - 4000..n - 3800] {
+        *b ^= 0xff;
+    }
+    std::fs::write(&path, bytes).expect("write");
+    let err = fails(d, &["reconstruct", cs, "--weights", "w", "-o", "rec"]);
+    assert!(err.contains("model.safetensors") && err.contains("damaged"), "{err}");
+    assert!(!d.join("rec").exists());
+
+    // An edited model.json (its readout flag dropped): the tensors do not fit.
+    copy_dir(&bundled_weights(), &w);
+    let json_path = w.join("model.json");
+    let json = std::fs::read_to_string(&json_path).expect("model.json");
+    let edited = json
+        .replace("\"articulation_readout\": true", "\"articulation_readout\": false")
+        .replace("\"readout_per_state\": true", "\"readout_per_state\": false");
+    assert_ne!(json, edited, "the bundled weights have the readout");
+    std::fs::write(&json_path, edited).expect("write");
+    let err = fails(d, &["reconstruct", cs, "--weights", "w", "-o", "rec"]);
+    assert!(err.contains("not used by the config") && err.lines().count() <= 3, "{err}");
+
+    // Empty masks: nothing to reconstruct.
+    let empty = d.join("empty");
+    copy_dir(&c, &empty);
+    for e in std::fs::read_dir(empty.join("masks")).expect("masks").flatten() {
+        let (w, h) = image::image_dimensions(e.path()).expect("mask size");
+        image::GrayImage::new(w, h).save(e.path()).expect("black mask");
+    }
+    let err = fails(d, &["reconstruct", "empty", "-o", "rec"]);
+    assert!(err.contains("frames[0]") && err.contains("nothing to reconstruct"), "{err}");
+    assert!(!d.join("rec").exists());
+
+    // Over the input limits: a clear error naming the field.
+    let big = d.join("big");
+    copy_dir(&c, &big);
+    let tj = big.join("transforms.json");
+    let mut t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&tj).expect("json")).expect("json");
+    t["frames"][0]["state"] = 99.into();
+    std::fs::write(&tj, t.to_string()).expect("write");
+    let err = fails(d, &["reconstruct", "big", "-o", "rec"]);
+    assert!(err.contains("frames[0].state") && err.contains("below 16"), "{err}");
+    t["frames"][0]["state"] = 0.into();
+    t["frames"][0]["w"] = 100_000.into();
+    std::fs::write(&tj, t.to_string()).expect("write");
+    let err = fails(d, &["reconstruct", "big", "-o", "rec"]);
+    assert!(err.contains("frames[0].w") && err.contains("8192"), "{err}");
+    t["frames"][0]["w"] = serde_json::Value::Null;
+    let frame = t["frames"][0].clone();
+    t["frames"] = serde_json::Value::Array(vec![frame; 300]);
+    std::fs::write(&tj, t.to_string()).expect("write");
+    let err = fails(d, &["reconstruct", "big", "-o", "rec"]);
+    assert!(err.contains("frames") && err.contains("at most 256"), "{err}");
+}
+
+#[test]
+fn flags_out_of_range_are_errors_not_clamps() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let cases: [(&[&str], &str); 8] = [
+        (&["train", "--data", "x", "-o", "r", "--batch", "0"], "--batch"),
+        (&["train", "--data", "x", "-o", "r", "--rays", "0"], "--rays"),
+        (&["train", "--data", "x", "-o", "r", "--lr=-1"], "--lr"),
+        (&["train", "--data", "x", "-o", "r", "--steps", "0"], "--steps"),
+        (&["reconstruct", "x", "-o", "r", "--mesh-res", "0"], "--mesh-res"),
+        (&["generate", "--count", "0", "-o", "g"], "--count"),
+        (&["generate", "--res", "100000", "-o", "g"], "--res"),
+        (&["refit", "--weights", "w", "--data", "x", "-o", "r", "--lr", "nan"], "--lr"),
+    ];
+    for (args, flag) in cases {
+        let err = fails(d, args);
+        assert!(err.contains(flag), "{args:?}: {err}");
+    }
+    assert!(names(d).is_empty(), "nothing is written: {:?}", names(d));
+}
+
+#[test]
+fn a_failed_train_leaves_no_run_and_resume_needs_a_run() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    sample(d);
+    let err = fails(d, &["train", "--data", "g", "--steps", "2", "--resume", "-o", "run"]);
+    assert!(err.contains("no checkpoint to continue"), "{err}");
+    assert!(!d.join("run").exists());
+    let err = fails(
+        d,
+        &["train", "--data", "g", "--steps", "2", "--init", "nope.safetensors", "-o", "run"],
+    );
+    assert!(err.contains("nope.safetensors"), "{err}");
+    assert!(!d.join("run").exists(), "a failed run leaves no folder");
+}
+
+#[test]
+fn an_output_another_art_process_writes_is_refused() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    // As if another art process held the claim on `ex`.
+    let claim = art_core::atomic::claim_output(&d.join("ex"), &[], false).expect("claim");
+    let err = fails(d, &["export-example", "-o", "ex"]);
+    assert!(err.contains("another art process"), "{err}");
+    drop(claim);
+    ok(d, &["export-example", "-o", "ex"]);
+}
