@@ -76,6 +76,21 @@ fn capture_reads_states_intrinsics_and_masks() {
 }
 
 #[test]
+fn large_images_shrink_as_they_are_read_with_their_camera() {
+    let dir = capture_dir(|d| d["frames"][0]["cx"] = json!(6.0));
+    let c = Capture::read(dir.path()).expect("valid capture");
+    let (img, camera) = c.load_image_at_most(0, 4).expect("load");
+    assert_eq!((img.width, img.height, img.rgb.len()), (4, 4, 4 * 4 * 3));
+    assert_eq!(img.mask.expect("mask").len(), 16);
+    let k = camera.intrinsics;
+    assert_eq!((k.width, k.height, k.fl_x, k.fl_y, k.cx, k.cy), (4, 4, 5.0, 5.0, 1.5, 2.0));
+    assert_eq!(camera.world_from_camera, c.frames[0].camera.world_from_camera);
+    // Within the bound: as stored.
+    let (full, same) = c.load_image_at_most(0, 16).expect("load");
+    assert_eq!((full.width, same), (16, c.frames[0].camera));
+}
+
+#[test]
 fn capture_takes_rgba_alpha_as_mask() {
     let dir = capture_dir(|d| {
         d["frames"][1]["file_path"] = json!("images/rgba.png");
