@@ -60,10 +60,13 @@ pub fn write_config(config: &impl serde::Serialize, weights: &Path) -> Result<()
 
 /// The SHA-256 of a file, as lower-case hex.
 pub fn sha256_hex(path: &Path) -> Result<String, ModelError> {
-    use sha2::Digest;
     let bytes = std::fs::read(path).map_err(|e| err(path, e.to_string()))?;
-    let digest = sha2::Sha256::digest(&bytes);
-    Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
+    Ok(sha256_of(&bytes))
+}
+
+fn sha256_of(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Checks a weights file before it is used: its SHA-256 is the one its
@@ -74,7 +77,9 @@ pub fn verify_weights(weights: &Path) -> Result<(), ModelError> {
     let text = std::fs::read_to_string(&cfg_path).map_err(|e| err(&cfg_path, e.to_string()))?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| err(&cfg_path, e.to_string()))?;
-    let actual = sha256_hex(weights)?;
+    // Read once: hashed, then parsed.
+    let bytes = std::fs::read(weights).map_err(|e| err(weights, e.to_string()))?;
+    let actual = sha256_of(&bytes);
     match value.get(WEIGHTS_SHA256_KEY).and_then(|v| v.as_str()) {
         Some(expected) if expected == actual => {}
         Some(expected) => {
@@ -98,7 +103,6 @@ pub fn verify_weights(weights: &Path) -> Result<(), ModelError> {
             ))
         }
     }
-    let bytes = std::fs::read(weights).map_err(|e| err(weights, e.to_string()))?;
     let file = safetensors::SafeTensors::deserialize(&bytes)
         .map_err(|e| err(weights, format!("not a safetensors file: {e}")))?;
     for (name, view) in file.tensors() {
