@@ -28,6 +28,9 @@ object.glb; see shared/FORMATS.md) this checks:
   mujoco       MjModel.from_xml_path(object.urdf) as it is: one body per
                link (base not fused), one joint per movable part with the
                right type/axis/range; posed mesh vertices = `art pose`
+  viewer-pose  `art view`'s pose function (crates/art-view/web/pose.js, run
+               under Node on the rest-state OBJ vertices) = MuJoCo's posed
+               mesh vertices, at the same joint values
   pybullet     loadURDF(DIRECT, useFixedBase=True) as it is; joints; posed
                visual and collision vertices = `art pose`
   yourdfpy     URDF.load with meshes; joints; posed visual and collision
@@ -923,16 +926,8 @@ def check_mujoco(obj: ObjectFolder, configs: list[list[float]], tol: float) -> s
     stats = PoseStats(tol)
     for values in configs:
         posed = obj.pose(values)
-        d.qpos[:] = 0
-        for p, v in zip(obj.movable, values):
-            d.qpos[qadr[p["index"]]] = v
-        mujoco.mj_forward(m, d)
-        for p in obj.parts:
-            for gi in geoms[bodies[obj.link_name(p)]]:
-                mid = m.geom_dataid[gi]
-                a, n = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
-                v = transform(m.mesh_vert[a : a + n], d.geom_xmat[gi].reshape(3, 3), d.geom_xpos[gi])
-                stats.add(f"{config_str(values)} {p['name']} geom {gi} ({m.mesh(mid).name})", posed[p["index"]], v)
+        for p, gi, name, v in mujoco_posed_geoms(m, d, obj, bodies, qadr, geoms, values):
+            stats.add(f"{config_str(values)} {p['name']} geom {gi} ({name})", posed[p["index"]], v)
     warn = [f"{mujoco.mjtWarning(i).name}x{w.number}" for i, w in enumerate(d.warning) if w.number]
     if warn:
         raise CheckFailed(f"MuJoCo warnings: {warn}")
@@ -941,6 +936,74 @@ def check_mujoco(obj: ObjectFolder, configs: list[list[float]], tol: float) -> s
         kinds = (kinds + "; " if kinds else "") + f"{len(obj.fixed)} fixed links welded to base (no MuJoCo joint)"
     ngeo = sum(len(v) for v in geoms.values())
     return f"{m.nbody - 1} bodies {sorted(bodies)}, joints {kinds or 'none'}, {ngeo} mesh geoms; " + stats.result("posed vertices")
+
+
+def mujoco_posed_geoms(m, d, obj: ObjectFolder, bodies, qadr, geoms, values):
+    """MuJoCo's posed mesh vertices at the movable parts' `values`: yields
+    (part, geom index, mesh name, world vertices) for every mesh geom."""
+    import mujoco
+
+    d.qpos[:] = 0
+    for p, v in zip(obj.movable, values):
+        d.qpos[qadr[p["index"]]] = v
+    mujoco.mj_forward(m, d)
+    for p in obj.parts:
+        for gi in geoms[bodies[obj.link_name(p)]]:
+            mid = m.geom_dataid[gi]
+            a, n = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
+            yield p, gi, m.mesh(mid).name, transform(m.mesh_vert[a : a + n], d.geom_xmat[gi].reshape(3, 3), d.geom_xpos[gi])
+
+
+# ---- the browser viewer's pose function (art view), under Node
+
+
+NODE_POSE = r"""
+const pose = require(process.argv[1]);
+const job = JSON.parse(require("fs").readFileSync(0, "utf8"));
+const out = job.configs.map((values) => job.parts.map((p, k) => {
+  const t = pose.worldFromRest(p, values[k]);
+  return job.rest[k].map((x) => pose.apply(t, x));
+}));
+process.stdout.write(JSON.stringify(out));
+"""
+
+
+def check_viewer_pose(obj: ObjectFolder, configs: list[list[float]], tol: float, node: str, pose_js: Path) -> str:
+    """`art view`'s JavaScript pose function (crates/art-view/web/pose.js,
+    the file the page embeds), run under Node on each part's rest-state mesh
+    vertices, against MuJoCo's posed mesh vertices of object.urdf."""
+    import mujoco
+    import trimesh
+
+    m = mujoco.MjModel.from_xml_path(str(obj.path / "object.urdf"))
+    d = mujoco.MjData(m)
+    bodies = {m.body(i).name: i for i in range(1, m.nbody)}
+    qadr = {p["index"]: m.jnt_qposadr[m.joint(obj.joint_name(p)).id] for p in obj.movable}
+    geoms: dict[int, list[int]] = {}
+    for gi in range(m.ngeom):
+        if m.geom_type[gi] == mujoco.mjtGeom.mjGEOM_MESH:
+            geoms.setdefault(int(m.geom_bodyid[gi]), []).append(gi)
+    rest = []
+    for p in obj.parts:
+        mesh = trimesh.load(str(obj.path / p["mesh"]), force="mesh", process=False)
+        rest.append(np.asarray(mesh.vertices, dtype=np.float64))
+    movable = {p["index"]: i for i, p in enumerate(obj.movable)}
+    per_part = [[(c[movable[p["index"]]] if p["index"] in movable else 0.0) for p in obj.parts] for c in configs]
+    job = {
+        "parts": [{"motion": p["motion"], "axis": p.get("axis"), "pivot": p.get("pivot")} for p in obj.parts],
+        "configs": per_part,
+        "rest": [r.tolist() for r in rest],
+    }
+    r = subprocess.run([node, "-e", NODE_POSE, str(pose_js)], input=json.dumps(job), capture_output=True, text=True)
+    if r.returncode != 0:
+        raise CheckFailed(f"node {pose_js.name} failed ({r.returncode}): {r.stderr.strip()[-800:]}")
+    viewer = json.loads(r.stdout)
+    stats = PoseStats(tol)
+    for values, posed in zip(configs, viewer):
+        for p, gi, name, v in mujoco_posed_geoms(m, d, obj, bodies, qadr, geoms, values):
+            k = obj.parts.index(p)
+            stats.add(f"{config_str(values)} {p['name']} geom {gi} ({name})", np.asarray(posed[k]), v)
+    return stats.result("viewer-posed vertices against MuJoCo")
 
 
 # ---- PyBullet
@@ -1168,7 +1231,7 @@ def obj_names_matching_links(obj: ObjectFolder) -> list[str]:
 # --------------------------------------------------------------------------
 
 
-CHECKS = ["parts", "urdf", "obj", "mesh-volume", "glb", "gltf-validator", "mujoco", "pybullet", "yourdfpy"]
+CHECKS = ["parts", "urdf", "obj", "mesh-volume", "glb", "gltf-validator", "mujoco", "viewer-pose", "pybullet", "yourdfpy"]
 
 
 def main(argv=None) -> int:
@@ -1187,6 +1250,12 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--node", default=os.environ.get("NODE", "node"), help="node executable for gltf-validator")
     ap.add_argument("--validator-modules", default=None, help="node_modules folder holding gltf-validator")
+    ap.add_argument(
+        "--pose-js",
+        type=Path,
+        default=Path(__file__).resolve().parent.parent / "crates" / "art-view" / "web" / "pose.js",
+        help="the viewer's pose function (default: crates/art-view/web/pose.js)",
+    )
     ap.add_argument("--skip", action="append", default=[], choices=CHECKS, help="skip a check (repeatable)")
     ap.add_argument("--require-glb", action="store_true", help="fail (not skip) when a folder has no object.glb")
     ap.add_argument("--json", type=Path, default=None, help="write all results as JSON here")
@@ -1220,6 +1289,7 @@ def main(argv=None) -> int:
                 "glb": lambda: check_glb(obj, configs, args.tol),
                 "gltf-validator": lambda: check_validator(obj, args.node, args.validator_modules),
                 "mujoco": lambda: check_mujoco(obj, configs, args.tol),
+                "viewer-pose": lambda: check_viewer_pose(obj, configs, args.tol, args.node, args.pose_js),
                 "pybullet": lambda: check_pybullet(obj, configs, args.tol, args.pybullet_hull_tol),
                 "yourdfpy": lambda: check_yourdfpy(obj, configs, args.tol),
             }

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Interop test: do MuJoCo, PyBullet, yourdfpy, trimesh and the Khronos
 # glTF-Validator read art's object folders (object.urdf, object.glb, meshes/)
-# the way shared/FORMATS.md says?
+# the way shared/FORMATS.md says? And do `art view`'s pages work in a real
+# browser (Debian's Chromium, driven by playwright-core: scripts/view_test.mjs),
+# with joint poses that match MuJoCo's (the viewer-pose check)?
 #
 # usage: scripts/interop.sh [ART_BIN] [extra interop.py arguments...]
 #
@@ -14,7 +16,9 @@
 # Environment:
 #   ART_INTEROP_DIR   where the tools live (default: <repo>/.interop):
 #                     venv/ (Python: mujoco, pybullet, yourdfpy, trimesh, numpy)
-#                     node/ (npm: gltf-validator). Made once, reused after.
+#                     node/ (npm: gltf-validator, playwright-core). Made once,
+#                     reused after. Chromium: Debian's package (apt-get, once),
+#                     or CHROMIUM=PATH.
 #   PYTHON            interpreter to build the venv from (default: python3)
 #   ART_INTEROP_KEEP  1: keep the temporary folder with the exported example
 #
@@ -101,6 +105,29 @@ else
   npm install --prefix "$NODE_PREFIX" --no-audit --no-fund --save-exact --loglevel=error "$GLTF_VALIDATOR" >&2
 fi
 
+# ---- Chromium (Debian) and playwright-core (npm), for `art view`'s pages -----
+PLAYWRIGHT="playwright-core@1.64.1"
+CHROMIUM="${CHROMIUM:-$(command -v chromium || true)}"
+if [ -z "$CHROMIUM" ]; then
+  log "installing Debian's chromium (first run only)"
+  sudo_=()
+  if [ "$(id -u)" != 0 ]; then sudo_=(sudo -n); fi
+  "${sudo_[@]}" apt-get install -y -q chromium >&2 \
+    || { "${sudo_[@]}" apt-get update -q >&2 && "${sudo_[@]}" apt-get install -y -q chromium >&2; } \
+    || die "cannot install chromium (apt-get install chromium; or set CHROMIUM to a Chromium binary)"
+  CHROMIUM="$(command -v chromium)"
+fi
+want_pw="${PLAYWRIGHT#playwright-core@}"
+have_pw="$(node -e 'try{console.log(require(process.argv[1]).version)}catch(e){}' \
+  "$NODE_PREFIX/node_modules/playwright-core/package.json" 2>/dev/null || true)"
+if [ "$have_pw" = "$want_pw" ]; then
+  log "reusing $PLAYWRIGHT in $NODE_PREFIX"
+else
+  log "installing $PLAYWRIGHT into $NODE_PREFIX (no browser download: Debian's chromium is used)"
+  PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm install --prefix "$NODE_PREFIX" --no-audit --no-fund --save-exact \
+    --loglevel=error "$GLTF_VALIDATOR" "$PLAYWRIGHT" >&2
+fi
+
 # ---- the objects to check ---------------------------------------------------
 WORK="$(mktemp -d "${TMPDIR:-/tmp}/art-interop.XXXXXX")"
 if [ "${ART_INTEROP_KEEP:-0}" = 1 ]; then
@@ -134,8 +161,34 @@ objects+=(--object "$WORK/reconstruction")
 "$ART" demo --seed 0 -o "$WORK/demo" >&2 || die "\`art demo\` failed"
 objects+=(--object "$WORK/demo/reconstruction")
 
+status=0
 "$VENV/bin/python" "$SCRIPTS/interop.py" \
   --art "$ART" \
   --validator-modules "$NODE_PREFIX/node_modules" \
   "${objects[@]}" \
-  "$@"
+  "$@" || status=$?
+
+# ---- art view: the pages in a real browser ------------------------------------
+# The example; a test-split sample's truth through its own capture's cameras;
+# the reconstruction beside its truth; the demo's page (default mesh
+# resolution: at most 5 MB). ART_VIEW_SCREENSHOT=PATH keeps a picture of the
+# demo's page (README: docs/view.png).
+view_test() { node "$SCRIPTS/view_test.mjs" --modules "$NODE_PREFIX/node_modules" --chromium "$CHROMIUM" "$@"; }
+sample="$(ls -d "$WORK"/capture/*/ | head -n 1)"
+view_status=0
+"$ART" view "$WORK/example" -o "$WORK/view-example.html" >&2 || die "\`art view\` failed"
+"$ART" view "${sample}gt" -o "$WORK/view-gt.html" >&2 || die "\`art view\` (gt) failed"
+"$ART" view "$WORK/reconstruction" --compare "${sample}gt" --capture "$sample" -o "$WORK/view-recon.html" >&2 \
+  || die "\`art view --compare\` failed"
+[ -f "$WORK/demo/view.html" ] || die "\`art demo\` wrote no view.html"
+view_test "$WORK/view-example.html" || view_status=1
+view_test --cameras "$sample" "$WORK/view-gt.html" || view_status=1
+view_test "$WORK/view-recon.html" || view_status=1
+view_test --max-bytes 5000000 --screenshot "${ART_VIEW_SCREENSHOT:-$WORK/view.png}" "$WORK/demo/view.html" || view_status=1
+if [ "$view_status" != 0 ]; then
+  log "art view: browser checks FAILED"
+  status=1
+else
+  log "art view: browser checks passed"
+fi
+exit "$status"

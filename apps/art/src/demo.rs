@@ -28,7 +28,7 @@ pub struct DemoArgs {
     #[arg(long)]
     pub weights: Option<PathBuf>,
     /// Output folder, written atomically: data/, reconstruction/,
-    /// metrics.json, contact_sheet.png.
+    /// metrics.json, contact_sheet.png, view.html.
     /// An existing one is replaced only if an art command wrote it (or
     /// with --force), never if it holds an input.
     #[arg(short, long, default_value = "demo")]
@@ -136,9 +136,16 @@ pub fn demo(a: DemoArgs, default_weights: &Path) -> Result<()> {
         128,
         &dir.path().join("contact_sheet.png"),
     )?;
+    // 5. The page to look at it: prediction beside the truth, joints linked.
+    let view_opts = art_view::ViewOptions {
+        compare: Some(sample.join("gt")),
+        capture: Some(sample.clone()),
+        title: Some(format!("{name}: reconstruction and truth")),
+    };
+    art_view::write_view(&recon, &view_opts, &dir.path().join("view.html"))?;
     let out = dir.commit()?;
 
-    // 5. The summary.
+    // 6. The summary.
     println!("ART demo — seed {seed} (repeat with `art demo --seed {seed}`)");
     println!(
         "object:  {} (test split), {} parts, {} states, {} views per state at {DEMO_RES}²",
@@ -176,7 +183,7 @@ pub fn demo(a: DemoArgs, default_weights: &Path) -> Result<()> {
     );
     println!(
         "wrote {}: data/{name}/, reconstruction/ (object.urdf, object.glb, meshes/), \
-         metrics.json, contact_sheet.png",
+         metrics.json, contact_sheet.png, view.html (open it in a browser)",
         out.display()
     );
     Ok(())

@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use art_core::atomic::claim_output;
 use art_core::formats::{obj, parts_json, write_object_folder};
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -71,11 +71,37 @@ enum Command {
         /// Print the seconds per stage.
         #[arg(long)]
         timings: bool,
+        /// Also write OUT/view.html (`art view`), with the capture's cameras.
+        #[arg(long)]
+        view: bool,
         /// Output folder, written atomically. An existing one is replaced only
         /// if an art command wrote it (or with --force), never if it holds an input.
         #[arg(short, long)]
         out: PathBuf,
         /// Replace OUT even when it is not an art output (see `--out`).
+        #[arg(long)]
+        force: bool,
+    },
+    /// Write one self-contained HTML page (it needs no network or server)
+    /// that shows an object folder — a reconstruction or a sample's gt/ — in
+    /// a browser: orbit, a slider per joint, a button per state, joint
+    /// arrows, part colours and a part list.
+    View {
+        /// Object folder (parts.json, meshes/).
+        object: PathBuf,
+        /// Output HTML file. An existing file is replaced only if `art view`
+        /// wrote it (or with --force).
+        #[arg(short, long, default_value = "view.html")]
+        out: PathBuf,
+        /// A second object folder shown beside or over the first, its joints
+        /// linked to the first's sliders (e.g. SAMPLE/gt).
+        #[arg(long)]
+        compare: Option<PathBuf>,
+        /// A capture (folder or transforms.json) whose cameras the page can
+        /// look through. Default for SAMPLE/gt: SAMPLE.
+        #[arg(long)]
+        capture: Option<PathBuf>,
+        /// Replace OUT even when `art view` did not write it.
         #[arg(long)]
         force: bool,
     },
@@ -375,10 +401,22 @@ fn run(cli: Cli) -> Result<()> {
             let _claim = claim_output(&out, &[&object, &cameras], force)?;
             render(object, state, values, cameras, field, gif, out)?
         }
-        Command::Reconstruct { capture, parts, weights, mesh_res, timings, out, force } => {
+        Command::View { object, out, compare, capture, force } => {
+            let capture = capture.or_else(|| art_view::sample_capture_of(&object));
+            let opts = art_view::ViewOptions { compare, capture, title: None };
+            let bytes = write_view_page(&object, &opts, &out, force)?;
+            println!("wrote {} ({:.1} MB)", out.display(), bytes as f64 / 1e6);
+        }
+        Command::Reconstruct { capture, parts, weights, mesh_res, timings, view, out, force } => {
             let weights_dir = weights.clone().unwrap_or_else(default_weights);
             let _claim = claim_output(&out, &[&capture, &weights_dir], force)?;
-            reconstruct(capture, parts, weights, mesh_res, timings, out)?
+            reconstruct(capture.clone(), parts, weights, mesh_res, timings, out.clone())?;
+            if view {
+                let opts = art_view::ViewOptions { capture: Some(capture), ..Default::default() };
+                let page = out.join("view.html");
+                art_view::write_view(&out, &opts, &page)?;
+                println!("wrote {}", page.display());
+            }
         }
         Command::Eval { pred, sample, json } => {
             let device = art_model::default_device();
@@ -732,6 +770,26 @@ fn reconstruct(
         );
     }
     Ok(())
+}
+
+/// `art view`'s page, written atomically; an existing file at `out` is
+/// replaced only when it is a page `art view` wrote, or with `force`.
+fn write_view_page(
+    object: &Path,
+    opts: &art_view::ViewOptions,
+    out: &Path,
+    force: bool,
+) -> Result<usize> {
+    if out.is_dir() {
+        bail!("{}: is a folder; -o names the HTML file to write", out.display());
+    }
+    if out.exists() && !force && !art_view::is_view_page(out) {
+        bail!(
+            "{}: exists and is not a page `art view` wrote; choose another -o or pass --force",
+            out.display()
+        );
+    }
+    Ok(art_view::write_view(object, opts, out)?)
 }
 
 fn render(

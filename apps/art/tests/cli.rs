@@ -119,6 +119,32 @@ fn generate_and_preview_a_small_dataset() {
     assert!(err.contains("--split"), "{err}");
 }
 
+#[test]
+fn view_writes_one_page_and_never_replaces_a_file_it_did_not_write() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let ex = dir.path().join("example");
+    ok(&["export-example", "-o", s(&ex)]);
+    let page = dir.path().join("example.html");
+    let printed = ok(&["view", s(&ex), "-o", s(&page)]);
+    assert!(printed.contains("wrote"), "{printed}");
+    let html = std::fs::read_to_string(&page).expect("page");
+    assert!(html.contains("id=\"art-scene\"") && html.contains("ArtPose"), "scene and pose code");
+    // once more onto its own page: fine; onto anything else: refused
+    ok(&["view", s(&ex), "-o", s(&page)]);
+    let notes = dir.path().join("notes.html");
+    std::fs::write(&notes, "<html>mine</html>").expect("write");
+    let err = fails(&["view", s(&ex), "-o", s(&notes)]);
+    assert!(err.contains("notes.html") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read_to_string(&notes).expect("read"), "<html>mine</html>");
+    ok(&["view", s(&ex), "-o", s(&notes), "--force"]);
+    // the truth with another object to compare; a missing folder names itself
+    ok(&["view", s(&ex), "--compare", s(&ex), "-o", s(&page)]);
+    let err = fails(&["view", s(&dir.path().join("nowhere")), "-o", s(&page)]);
+    assert!(err.contains("nowhere"), "{err}");
+    let err = fails(&["view", s(&ex), "-o", s(dir.path())]);
+    assert!(err.contains("is a folder"), "{err}");
+}
+
 fn image_size(p: &Path) -> (u32, u32) {
     let bytes = std::fs::read(p).expect("png");
     // PNG IHDR: width and height are big-endian u32 at bytes 16..24.
@@ -153,7 +179,8 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
     ]);
     let sample = std::fs::read_dir(&data).expect("ls").flatten().next().expect("sample").path();
     let out = dir.path().join("rec");
-    let printed = ok(&["reconstruct", s(&sample), "--mesh-res", "32", "--timings", "-o", s(&out)]);
+    let printed =
+        ok(&["reconstruct", s(&sample), "--mesh-res", "32", "--timings", "--view", "-o", s(&out)]);
     assert!(printed.contains("forward"), "{printed}");
     for f in [
         "parts.json",
@@ -161,6 +188,8 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
         "object.glb",
         "field.safetensors",
         "mesh_report.json",
+        "scores.json",
+        "view.html",
         "timings.json",
         "meshes/part_0.obj",
         "meshes/part_0.png",
@@ -446,7 +475,7 @@ fn demo_runs_end_to_end_on_the_bundled_weights() {
     let printed = ok(&["demo", "--seed", "4", "-o", s(&out)]);
     assert!(printed.contains("seed 4"), "{printed}");
     assert!(printed.contains("gIoU dist"), "{printed}");
-    for f in ["metrics.json", "contact_sheet.png", "reconstruction/object.urdf"] {
+    for f in ["metrics.json", "contact_sheet.png", "view.html", "reconstruction/object.urdf"] {
         assert!(out.join(f).is_file(), "{f}");
     }
     // Seed 4 picks the fifth articulated category and test object 0.

@@ -5,7 +5,8 @@
 
 use art_core::formats::capture::Capture;
 use art_core::{ArticulatedObject, Error};
-use art_data::preview::{part_color, tile_grid, write_png};
+use art_data::preview::{labelled, part_color, tile_grid, write_png};
+use art_plot::{GridLabels, RowLabels};
 use art_raster::{MeshInstance, RenderSettings, Renderer};
 use image::{Rgb, RgbImage};
 use std::path::Path;
@@ -47,10 +48,12 @@ pub fn comparison_sheet(
     };
     let mut inputs = Vec::new();
     let (mut pred_row, mut gt_row) = (Vec::new(), Vec::new());
+    let (mut input_captions, mut object_captions) = (Vec::new(), Vec::new());
     let mut renderer = Renderer::new();
     for t in 0..cap.state_count {
         let frames: Vec<usize> = cap.frames_of_state(t).collect();
-        for &i in &frames {
+        for (v, &i) in frames.iter().enumerate() {
+            input_captions.push(format!("state {t} · view {v}"));
             let img = cap.load_image(i)?;
             let im = to_image(img.width, img.height, |p| {
                 std::array::from_fn(|c| (img.rgb[3 * p + c].clamp(0.0, 1.0) * 255.0).round() as u8)
@@ -58,6 +61,8 @@ pub fn comparison_sheet(
             inputs.push(resize(&im));
         }
         if let Some(&first) = frames.first() {
+            object_captions.push(format!("state {t} · view 0"));
+            object_captions.push(format!("state {t} · parts"));
             let cam = &cap.frames[first].camera;
             for (obj, row) in [(pred, &mut pred_row), (gt, &mut gt_row)] {
                 let (rgb, parts) = object_tiles(&mut renderer, obj, t, cam, &settings);
@@ -71,7 +76,16 @@ pub fn comparison_sheet(
             }
         }
     }
-    Ok(tile_grid(&[inputs, pred_row, gt_row], tile))
+    let name = sample.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let labels = GridLabels {
+        title: format!("{name}: inputs, then prediction and truth (meshes; parts in false colour)"),
+        rows: vec![
+            RowLabels { name: "input".into(), tiles: input_captions },
+            RowLabels { name: "prediction".into(), tiles: object_captions.clone() },
+            RowLabels { name: "truth".into(), tiles: object_captions },
+        ],
+    };
+    labelled(&tile_grid(&[inputs, pred_row, gt_row], tile), tile, &labels)
 }
 
 /// Writes [`comparison_sheet`] as PNG to `out`, atomically.

@@ -1,9 +1,11 @@
 //! Contact sheets of dataset samples: a row per sample with its input views
 //! in every state and, per state, the part-index image of the first view in
-//! false colour. `art preview` writes them; `docs/categories.png` is one.
+//! false colour, each captioned. `art preview` writes them;
+//! `docs/categories.png` is one.
 
 use art_core::formats::capture::Capture;
 use art_core::Error;
+use art_plot::{GridLabels, RowLabels};
 use image::{Rgb, RgbImage};
 use std::path::Path;
 
@@ -42,31 +44,49 @@ fn load_partmask(path: &Path, tile: u32) -> Result<RgbImage, Error> {
     Ok(image::imageops::resize(&colored, tile, tile, image::imageops::FilterType::Nearest))
 }
 
-/// Builds the sheet for the given sample folders (`tile` pixels per image).
-pub fn contact_sheet(samples: &[&Path], tile: u32) -> Result<RgbImage, Error> {
+/// Builds the sheet for the given sample folders (`tile` pixels per image):
+/// a row per sample (named in the margin), each tile captioned with its
+/// state and view ("s1 v2") or "s1 parts" for the part-index image, under
+/// the title `title`.
+pub fn contact_sheet(samples: &[&Path], tile: u32, title: &str) -> Result<RgbImage, Error> {
     let mut rows: Vec<Vec<RgbImage>> = vec![];
+    let mut labels = GridLabels { title: title.to_string(), rows: vec![] };
     for dir in samples {
         let cap = Capture::read(dir)?;
         let mut row = vec![];
+        let name = dir.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        let mut captions = RowLabels { name, tiles: vec![] };
         for t in 0..cap.state_count {
             let frames: Vec<usize> = cap.frames_of_state(t).collect();
-            for &i in &frames {
+            for (v, &i) in frames.iter().enumerate() {
                 row.push(load_rgb(&cap.frames[i].image, tile)?);
+                captions.tiles.push(format!("s{t} v{v}"));
             }
             if let Some(pm) = frames.first().and_then(|&i| cap.frames[i].partmask.as_ref()) {
                 row.push(load_partmask(pm, tile)?);
+                captions.tiles.push(format!("s{t} parts"));
             }
         }
         rows.push(row);
+        labels.rows.push(captions);
     }
-    Ok(tile_grid(&rows, tile))
+    labelled(&tile_grid(&rows, tile), tile, &labels)
 }
+
+/// [`tile_grid`]'s picture with `labels` around it (the grid's 2-pixel gaps).
+pub fn labelled(grid: &RgbImage, tile: u32, labels: &GridLabels) -> Result<RgbImage, Error> {
+    art_plot::label_grid(grid, (tile, tile), TILE_GAP, labels, Path::new("<contact sheet>"))
+        .map_err(|e| Error::Invalid(e.to_string()))
+}
+
+/// Pixels between the tiles of [`tile_grid`].
+pub const TILE_GAP: u32 = 2;
 
 /// Rows of `tile × tile` images laid out on a dark grid, 2 pixels apart
 /// (rows may differ in length).
 pub fn tile_grid(rows: &[Vec<RgbImage>], tile: u32) -> RgbImage {
     let cols = rows.iter().map(Vec::len).max().unwrap_or(0) as u32;
-    let gap = 2;
+    let gap = TILE_GAP;
     let mut sheet = RgbImage::from_pixel(
         (cols * (tile + gap)).max(1),
         (rows.len() as u32 * (tile + gap)).max(1),
@@ -109,6 +129,14 @@ pub fn write_contact_sheet(
     dirs.sort();
     dirs.truncate(limit);
     let refs: Vec<&Path> = dirs.iter().map(|p| p.as_path()).collect();
-    write_png(&contact_sheet(&refs, tile)?, out)?;
+    let title = format!(
+        "{} — {} sample{}",
+        dataset
+            .file_name()
+            .map_or_else(|| dataset.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        dirs.len(),
+        if dirs.len() == 1 { "" } else { "s" }
+    );
+    write_png(&contact_sheet(&refs, tile, &title)?, out)?;
     Ok(dirs.len())
 }

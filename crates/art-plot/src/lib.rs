@@ -1,6 +1,7 @@
 //! PNG charts for the rest of the workspace: training curves (`loss.png` on a
 //! log axis, `psnr.png` linear), histograms, and grouped bar charts for the
-//! per-category metrics of a benchmark report.
+//! per-category metrics of a benchmark report; and captions for tiled
+//! pictures ([`label_grid`]).
 //!
 //! Charts are drawn with `plotters` into an in-memory RGB buffer, encoded with
 //! `image` and written atomically (a temporary file in the same folder, then a
@@ -36,6 +37,9 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+mod labels;
+pub use labels::{label_grid, GridLabels, RowLabels};
 
 /// Width of every chart, in pixels.
 pub const WIDTH: u32 = 800;

@@ -197,6 +197,9 @@ pub struct Reconstruction {
     pub warnings: Vec<String>,
     /// Per part, where the meshing time went.
     pub mesh_profile: Vec<PartMeshProfile>,
+    /// Per part, the existence head's probability (`scores.json`; beyond
+    /// the paper, which takes the part count as given).
+    pub existence: Vec<f64>,
 }
 
 fn rows(t: &Tensor<2>) -> Vec<Vec<f64>> {
@@ -432,6 +435,15 @@ pub fn reconstruct(
         opts.progress.report("meshing parts", k + 1, parts);
     }
     let t_mesh = t0.elapsed().as_secs_f64();
+    let existence: Vec<f64> = out
+        .articulation
+        .existence
+        .clone()
+        .into_data()
+        .iter::<f32>()
+        .take(parts)
+        .map(|z| 1.0 / (1.0 + (-z as f64).exp()))
+        .collect();
     Ok(Reconstruction {
         object,
         textured,
@@ -448,6 +460,7 @@ pub fn reconstruct(
         },
         warnings,
         mesh_profile,
+        existence,
     })
 }
 
@@ -560,6 +573,11 @@ pub fn write_reconstruction(
     let text = serde_json::to_string_pretty(&mesh_report(rec))
         .map_err(|e| ReconError::Input(e.to_string()))?;
     std::fs::write(&rpath, text).map_err(|e| art_core::Error::io(&rpath, e))?;
+    let spath = dir.path().join("scores.json");
+    let scores = serde_json::json!({ "format": "art-scores/1", "existence": rec.existence });
+    let text =
+        serde_json::to_string_pretty(&scores).map_err(|e| ReconError::Input(e.to_string()))?;
+    std::fs::write(&spath, text).map_err(|e| art_core::Error::io(&spath, e))?;
     let mut timings = rec.timings;
     timings.export = t0.elapsed().as_secs_f64();
     timings.total = started.elapsed().as_secs_f64();

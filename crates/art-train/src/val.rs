@@ -35,6 +35,13 @@ pub fn write_validation_grid(
     let capture = Capture::read(&sample.dir)?;
     let states = net.model.config.states;
     let mut rows: Vec<Vec<Vec<[f32; 3]>>> = Vec::new(); // [state][tile][pixel]
+    let mut labels = art_plot::GridLabels {
+        title: format!(
+            "{}: step {step} (per state: input, composite render; per part: truth, render)",
+            sample.dir.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+        ),
+        rows: vec![],
+    };
     let (mut tile_w, mut tile_h) = (0usize, 0usize);
     for t in 0..states {
         let Some(frame) = sample.supervision.iter().position(|v| v.state == t) else { continue };
@@ -72,6 +79,12 @@ pub fn write_validation_grid(
             .collect();
         let bg = sample.background;
         let mut tiles = vec![input, composite];
+        let mut captions = vec!["input".to_string(), "render".to_string()];
+        for k in 0..part_rgb.len() {
+            captions.push(format!("part {k} truth"));
+            captions.push(format!("part {k} render"));
+        }
+        labels.rows.push(art_plot::RowLabels { name: format!("state {t}"), tiles: captions });
         for (k, rendered) in part_rgb.into_iter().enumerate() {
             let truth = view.parts[k]
                 .iter()
@@ -94,6 +107,8 @@ pub fn write_validation_grid(
             }
         }
     }
+    let grid = art_plot::label_grid(&grid, (tile_w as u32, tile_h as u32), 0, &labels, path)
+        .map_err(|e| art_core::Error::Invalid(e.to_string()))?;
     let mut png = Vec::new();
     grid.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .map_err(|source| art_core::Error::Image { path: path.to_path_buf(), source })?;
