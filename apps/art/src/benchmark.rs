@@ -37,7 +37,7 @@ pub struct BenchmarkArgs {
     pub force: bool,
 }
 
-pub fn benchmark(a: BenchmarkArgs, default_weights: &Path) -> Result<()> {
+pub fn benchmark(a: BenchmarkArgs, weights_dir: &Path) -> Result<()> {
     use art_bench::report::{write_report, ReportInfo};
     use art_bench::run::{run_benchmark, sample_dirs, write_metrics_jsonl, BenchOptions};
     let started = std::time::Instant::now();
@@ -46,8 +46,7 @@ pub fn benchmark(a: BenchmarkArgs, default_weights: &Path) -> Result<()> {
         samples.truncate(n);
     }
     let device = art_model::default_device();
-    let weights_dir = a.weights.clone().unwrap_or_else(|| default_weights.to_path_buf());
-    let weights = art_recon::load_weights(&weights_dir, &device)?;
+    let weights = art_recon::load_weights(weights_dir, &device)?;
     let prior = a
         .baseline_data
         .as_ref()

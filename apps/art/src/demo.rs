@@ -60,7 +60,7 @@ fn metric(v: Option<f64>, decimals: usize) -> String {
     v.map_or("–".into(), |v| format!("{v:.decimals$}"))
 }
 
-pub fn demo(a: DemoArgs, default_weights: &Path) -> Result<()> {
+pub fn demo(a: DemoArgs, weights_dir: &Path) -> Result<()> {
     use art_data::dataset::{generate, DatasetSpec, Split, SPLIT_SIZE};
     use art_data::Category;
     let started = Instant::now();
@@ -102,8 +102,7 @@ pub fn demo(a: DemoArgs, default_weights: &Path) -> Result<()> {
 
     // 2. Reconstruct with the default weights.
     let device = art_model::default_device();
-    let weights_dir = a.weights.clone().unwrap_or_else(|| default_weights.to_path_buf());
-    let weights = art_recon::load_weights(&weights_dir, &device)?;
+    let weights = art_recon::load_weights(weights_dir, &device)?;
     let t0 = Instant::now();
     let rec = art_recon::reconstruct(&sample, &weights, &Default::default())?;
     for w in &rec.warnings {

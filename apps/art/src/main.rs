@@ -3,6 +3,7 @@
 
 mod args;
 mod benchmark;
+mod bundled;
 mod demo;
 
 use anyhow::{bail, Context, Result};
@@ -392,7 +393,10 @@ fn run(cli: Cli) -> Result<()> {
             pose(object, values, state, out)?
         }
         Command::Generate(args) => generate(args)?,
-        Command::Train(args) => train(args)?,
+        Command::Train(args) => {
+            bundled::install_lpips()?;
+            train(args)?
+        }
         Command::Refit(args) => {
             let _claim = claim_output(&args.out, &[&args.weights, &args.data], args.force)?;
             refit(args)?
@@ -408,9 +412,9 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {} ({:.1} MB)", out.display(), bytes as f64 / 1e6);
         }
         Command::Reconstruct { capture, parts, weights, mesh_res, timings, view, out, force } => {
-            let weights_dir = weights.clone().unwrap_or_else(default_weights);
+            let weights_dir = weights_or_bundled(weights)?;
             let _claim = claim_output(&out, &[&capture, &weights_dir], force)?;
-            reconstruct(capture.clone(), parts, weights, mesh_res, timings, out.clone())?;
+            reconstruct(capture.clone(), parts, weights_dir, mesh_res, timings, out.clone())?;
             if view {
                 let opts = art_view::ViewOptions { capture: Some(capture), ..Default::default() };
                 let page = out.join("view.html");
@@ -419,6 +423,7 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Eval { pred, sample, json } => {
+            bundled::install_lpips()?;
             let device = art_model::default_device();
             let lpips = art_lpips_model(&device)?;
             let opts = art_eval::EvalOptions {
@@ -432,16 +437,18 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Demo(args) => {
-            let weights = args.weights.clone().unwrap_or_else(default_weights);
+            let weights = weights_or_bundled(args.weights.clone())?;
             let _claim = claim_output(&args.out, &[&weights], args.force)?;
-            demo::demo(args, &default_weights())?
+            bundled::install_lpips()?;
+            demo::demo(args, &weights)?
         }
         Command::Benchmark(args) => {
-            let weights = args.weights.clone().unwrap_or_else(default_weights);
+            let weights = weights_or_bundled(args.weights.clone())?;
             let mut inputs = vec![args.data.as_path(), weights.as_path()];
             inputs.extend(args.baseline_data.as_deref());
             let _claim = claim_output(&args.out, &inputs, args.force)?;
-            benchmark::benchmark(args, &default_weights())?
+            bundled::install_lpips()?;
+            benchmark::benchmark(args, &weights)?
         }
         Command::ModelInfo { preset, views, parts } => model_info(&preset, views, parts)?,
         Command::Preview { dataset, out, tile, limit } => {
@@ -716,15 +723,19 @@ fn art_lpips_model(device: &burn::tensor::Device) -> Result<art_lpips::Lpips> {
     art_lpips::Lpips::load_default(device).context("loading the bundled LPIPS weights")
 }
 
-/// The bundled default weights (trained here; see docs/training.md).
-fn default_weights() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../weights/tiny")
+/// `--weights`, or else the bundled weights (trained here, see
+/// docs/training.md; carried inside the binary, `bundled`).
+fn weights_or_bundled(weights: Option<PathBuf>) -> Result<PathBuf> {
+    match weights {
+        Some(w) => Ok(w),
+        None => bundled::weights_dir(),
+    }
 }
 
 fn reconstruct(
     capture: PathBuf,
     parts: Option<String>,
-    weights: Option<PathBuf>,
+    weights_dir: PathBuf,
     mesh_res: usize,
     show: bool,
     out: PathBuf,
@@ -739,7 +750,6 @@ fn reconstruct(
                 .with_context(|| format!("--parts: expected a number or `auto`, got `{n}`"))?,
         ),
     };
-    let weights_dir = weights.unwrap_or_else(default_weights);
     let w = load_weights(&weights_dir, &art_model::default_device())?;
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(

@@ -484,6 +484,32 @@ fn demo_runs_end_to_end_on_the_bundled_weights() {
     assert!(err.contains("--category"), "{err}");
 }
 
+#[test]
+fn the_binary_works_alone_in_an_empty_folder() {
+    // no checkout around it: the weights it ships are inside it
+    let dir = tempfile::tempdir().expect("tmp");
+    let bin = dir.path().join("art");
+    std::fs::copy(env!("CARGO_BIN_EXE_art"), &bin).expect("copy the binary");
+    let out = Command::new(&bin)
+        .args(["demo", "--seed", "1", "-o", "demo"])
+        .current_dir(dir.path())
+        .env_remove("CARGO_MANIFEST_DIR")
+        .output()
+        .expect("run the copy");
+    let printed = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{printed}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        printed.contains("LPIPS") && dir.path().join("demo/metrics.json").is_file(),
+        "{printed}"
+    );
+    // and it did not read them from the checkout it was built in
+    let checkout = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let checkout = checkout.canonicalize().expect("checkout");
+    let line = printed.lines().find(|l| l.starts_with("weights: ")).expect("a weights line");
+    let used = Path::new(line.trim_start_matches("weights: "));
+    assert!(!used.starts_with(&checkout), "{line}");
+}
+
 /// The joint values of a reconstruction's movable parts, per state.
 fn predicted_values(rec: &Path) -> Vec<Vec<f64>> {
     let parts = art_core::formats::parts_json::read_parts_json(&rec.join("parts.json"), true)

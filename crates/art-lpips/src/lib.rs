@@ -25,6 +25,10 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use safetensors::{Dtype, SafeTensors};
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The process's default weights file, when the binary set one.
+static DEFAULT_WEIGHTS: OnceLock<PathBuf> = OnceLock::new();
 
 /// Channels of the five AlexNet taps (relu1 … relu5) that LPIPS compares.
 pub const LAYER_CHANNELS: [usize; 5] = [64, 192, 384, 256, 256];
@@ -177,12 +181,24 @@ impl Weights<'_> {
 }
 
 impl Lpips {
-    /// The committed weights, `crates/art-lpips/weights/lpips_alex.safetensors`
-    /// (found through this crate's source folder, so it is valid where the
-    /// repository is checked out; binaries shipped elsewhere pass a path to
-    /// [`Lpips::load`]).
+    /// The weights [`Lpips::load_default`] reads: the file set with
+    /// [`Lpips::set_default_weights_path`] (the `art` binary sets the copy it
+    /// carries inside itself), else the committed
+    /// `crates/art-lpips/weights/lpips_alex.safetensors`, found through this
+    /// crate's source folder (valid where the repository is checked out).
     pub fn default_weights_path() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("weights").join("lpips_alex.safetensors")
+        match DEFAULT_WEIGHTS.get() {
+            Some(p) => p.clone(),
+            None => {
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("weights").join("lpips_alex.safetensors")
+            }
+        }
+    }
+
+    /// Makes `path` the default weights of this process (the first call
+    /// wins; later ones are ignored).
+    pub fn set_default_weights_path(path: PathBuf) {
+        let _ = DEFAULT_WEIGHTS.set(path);
     }
 
     /// [`Lpips::load`] of [`Lpips::default_weights_path`].
