@@ -35,7 +35,7 @@ PYTHON="${PYTHON:-python3}"
 
 # Pinned tool versions (the exact versions this test was written against).
 PY_REQUIREMENTS=(mujoco==4.0.1 pybullet==3.2.7 yourdfpy==0.0.60 trimesh==5.2.5 numpy==2.4.6)
-PY_CONSTRAINTS="$SCRIPTS/interop-constraints.txt" # their dependencies, pinned too
+PY_CONSTRAINTS="$SCRIPTS/interop_constraints.txt" # their dependencies, pinned too
 GLTF_VALIDATOR="gltf-validator@2.0.0-dev.3.10"
 
 log() { printf '[interop] %s\n' "$*" >&2; }

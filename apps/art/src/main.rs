@@ -244,11 +244,6 @@ struct TrainArgs {
     /// lpips, motion, bbox, giou, axis, pivot, dynamics, existence, limit).
     #[arg(long, value_delimiter = ',')]
     loss_weights: Vec<String>,
-    /// Articulated stage: train each movable slot on the true part nearest
-    /// its predicted box centre (Hungarian, re-paired every step, the part
-    /// metrics' pairing) instead of the part of the same index.
-    #[arg(long)]
-    match_parts: bool,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
@@ -295,11 +290,6 @@ struct RefitArgs {
     /// (`readout_per_state` in model.json; implies `--readout`).
     #[arg(long)]
     per_state: bool,
-    /// Train each movable slot on the true part nearest its predicted box
-    /// centre (Hungarian, re-matched every epoch, as the part metrics pair
-    /// parts) instead of the part of the same index. Needs the readout.
-    #[arg(long)]
-    match_parts: bool,
     /// Keep the cached tokens in this file (JSON), to refit the same weights
     /// on the same data again without running the network (recomputed when
     /// the file is of other weights or data).
@@ -607,7 +597,6 @@ fn refit(a: RefitArgs) -> Result<()> {
         seed: a.seed,
         readout: a.readout,
         per_state: a.per_state,
-        match_parts: a.match_parts,
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
@@ -688,7 +677,6 @@ fn run_training(a: TrainArgs) -> Result<()> {
     cfg.seed = a.seed;
     cfg.checkpoint_every = a.checkpoint_every;
     cfg.val_every = a.val_every;
-    cfg.match_parts = a.match_parts;
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
     let device = art_model::device_by_name(&a.device)?.autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;

@@ -74,33 +74,6 @@ impl Targets {
     }
 }
 
-impl TrainSample {
-    /// The sample with part `k` (its targets and its supervision images)
-    /// taken from part `target_of[k]`, a permutation of `0..parts`.
-    pub fn reordered(&self, target_of: &[usize]) -> TrainSample {
-        let supervision = self
-            .supervision
-            .iter()
-            .map(|v| SupervisionView {
-                camera: v.camera,
-                state: v.state,
-                width: v.width,
-                height: v.height,
-                parts: target_of.iter().map(|&j| v.parts[j].clone()).collect(),
-            })
-            .collect();
-        TrainSample {
-            dir: self.dir.clone(),
-            category: self.category.clone(),
-            views: self.views.clone(),
-            parts: self.parts,
-            targets: self.targets.pick(target_of),
-            supervision,
-            background: self.background,
-        }
-    }
-}
-
 fn load_rgba(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), Error> {
     let img = image::open(path)
         .map_err(|source| Error::Image { path: path.to_path_buf(), source })?

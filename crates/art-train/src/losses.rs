@@ -209,40 +209,6 @@ pub fn articulation_losses(
     ArticulationLosses { motion, bbox, giou, axis, pivot, dynamics, limit }
 }
 
-/// The set-loss pairing (beyond the paper, which supervises slot `k` with
-/// the dataset's part `k`): which true part each slot is trained on. Slot 0
-/// (the static base by the part order rule) keeps part 0; the movable slots
-/// `1..P` are paired with the parts `1..P` by the Hungarian algorithm on the
-/// distance between the predicted and the true box centre, as the part
-/// metrics pair parts (FORMATS.md, `art_eval::match_parts`). Returns
-/// `target_of[slot]`; `predicted` and `truth` have one row per part.
-pub fn slot_matching(predicted: &[[f32; 3]], truth: &[[f32; 3]]) -> Vec<usize> {
-    let p = predicted.len().min(truth.len());
-    let mut target_of: Vec<usize> = (0..predicted.len()).collect();
-    if p < 3 {
-        return target_of;
-    }
-    let distance = |a: [f32; 3], b: [f32; 3]| {
-        a.iter().zip(&b).map(|(x, y)| f64::from(x - y).powi(2)).sum::<f64>().sqrt()
-    };
-    let cost: Vec<Vec<f64>> =
-        (1..p).map(|i| (1..p).map(|j| distance(predicted[i], truth[j])).collect()).collect();
-    if cost.iter().flatten().any(|c| !c.is_finite()) {
-        return target_of;
-    }
-    for (slot, part) in art_eval::hungarian(&cost) {
-        target_of[1 + slot] = 1 + part;
-    }
-    target_of
-}
-
-/// The share of slots that [`slot_matching`] (or a pairing of rows built
-/// from it) trains on another slot's part.
-pub fn rematched_share(target_of: &[usize]) -> f32 {
-    let moved = target_of.iter().enumerate().filter(|&(i, &t)| i != t).count();
-    moved as f32 / target_of.len().max(1) as f32
-}
-
 /// The rows of a `[n, 3]` tensor (box centres, say) as triples.
 pub fn row_triples(t: Tensor<2>) -> Vec<[f32; 3]> {
     let v: Vec<f32> = t.into_data().iter::<f32>().collect();
@@ -341,19 +307,6 @@ mod tests {
 
     fn giou(a: ([f32; 3], [f32; 3]), b: ([f32; 3], [f32; 3])) -> f32 {
         giou_loss(t(&[a.0]), t(&[a.1]), t(&[b.0]), t(&[b.1])).into_scalar::<f32>()
-    }
-
-    #[test]
-    fn slot_matching_pairs_movable_slots_by_centre_and_keeps_the_base() {
-        let truth = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.2], [0.0, 0.0, 0.8], [0.5, 0.0, 0.8]];
-        // Slot 1 sits on part 2, slot 2 on part 3, slot 3 on part 1; the
-        // base slot is far from the base but keeps it.
-        let predicted = [[0.9, 0.9, 0.9], [0.0, 0.0, 0.75], [0.45, 0.0, 0.8], [0.0, 0.0, 0.25]];
-        assert_eq!(slot_matching(&predicted, &truth), vec![0, 2, 3, 1]);
-        // Boxes on their own parts: the dataset's order.
-        assert_eq!(slot_matching(&truth, &truth), vec![0, 1, 2, 3]);
-        // One movable part: nothing to pair.
-        assert_eq!(slot_matching(&predicted[..2], &truth[..2]), vec![0, 1]);
     }
 
     #[test]

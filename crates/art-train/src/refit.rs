@@ -55,8 +55,7 @@
 
 use crate::data::{load_inputs, sample_dirs, Targets};
 use crate::losses::{
-    articulation_losses, binary_cross_entropy, rematched_share, row_triples, slot_matching,
-    LossWeights,
+    articulation_losses, binary_cross_entropy, LossWeights,
 };
 use crate::train::TrainError;
 use art_core::formats::capture::Capture;
@@ -107,15 +106,6 @@ pub struct RefitConfig {
     /// weights that have it keep it.
     #[serde(default)]
     pub per_state: bool,
-    /// Supervise each movable slot with the true movable part whose box
-    /// centre is nearest its predicted one (Hungarian on the distance
-    /// between centres, as the evaluation pairs parts; re-matched before
-    /// every epoch and every held-out score), instead of the part of the
-    /// same index ([`matched_targets`]). Needs the readout (its rows know
-    /// their object). Beyond the paper, which supervises slots in the
-    /// dataset's part order.
-    #[serde(default)]
-    pub match_parts: bool,
 }
 
 impl Default for RefitConfig {
@@ -131,7 +121,6 @@ impl Default for RefitConfig {
             seed: 0,
             readout: false,
             per_state: false,
-            match_parts: false,
         }
     }
 }
@@ -161,10 +150,6 @@ pub struct RefitEpoch {
     pub holdout: HeadLosses,
     pub lr: f64,
     pub seconds: f64,
-    /// With `match_parts`: the share of training rows whose targets were
-    /// another slot's this epoch (0 without).
-    #[serde(default)]
-    pub rematched: f32,
 }
 
 /// What the refit did (in `OUT/refit.json` beside the config).
@@ -635,14 +620,12 @@ fn tensor_values(t: Tensor<2>) -> Vec<f32> {
 }
 
 /// The weighted articulation losses of `reader` on rows `idx` (and
-/// existence rows `eidx`), as a scalar tensor and its parts; row `i` is
-/// scored against the targets of row `target_of[i]` where there is a
-/// `target_of` ([`matched_targets`]), else against its own.
+/// existence rows `eidx`), as a scalar tensor and its parts.
 fn head_losses(
     reader: &Reader,
     cfg: &ModelConfig,
     weights: &LossWeights,
-    (rows, idx, target_of): (&Rows, &[usize], Option<&[usize]>),
+    (rows, idx): (&Rows, &[usize]),
     (erows, eidx): (&ExistenceRows, &[usize]),
     kv: Option<(&KeysValues, &[Vec<i64>])>,
     device: &Device,
@@ -652,10 +635,7 @@ fn head_losses(
     let readout = readout.as_ref();
     let decode = |x| decode_articulation(&reader.head, x, cfg);
     let x = head_inputs(readout, &rows.tokens, idx, device);
-    let targets = match target_of {
-        Some(t) => rows.targets.pick(&idx.iter().map(|&i| t[i]).collect::<Vec<_>>()),
-        None => rows.targets.pick(idx),
-    };
+    let targets = rows.targets.pick(idx);
     let a = articulation_losses(&decode(x), &targets, true, device);
     let e = if eidx.is_empty() {
         Tensor::<1>::zeros([1], device)
@@ -722,56 +702,6 @@ fn object_runs(context: &[usize]) -> Vec<std::ops::Range<usize>> {
     objects
 }
 
-/// With `match_parts`: the row whose targets each row of `rows` is trained
-/// on. An object's first row (slot 0, the static base by construction)
-/// keeps its own; its movable slots are paired with its movable parts by
-/// the Hungarian algorithm on the distance between the predicted box
-/// centre (of `reader` as it is now) and the true one. That is how the
-/// part metrics pair parts (FORMATS.md, `art_eval::match_parts`), less the
-/// base, so a slot learns the type, joint and box of the part that its box
-/// will be matched with, rather than of the part with its index.
-fn matched_targets(
-    reader: &Reader,
-    cfg: &ModelConfig,
-    rows: &Rows,
-    kv: Option<(&KeysValues, &[Vec<i64>])>,
-    device: &Device,
-) -> Vec<usize> {
-    let readout =
-        reader.readout.as_ref().zip(kv).map(|(block, (kv, groups))| Readout { block, kv, groups });
-    let runs = object_runs(&rows.tokens.context);
-    // The predicted centres in row order, whole objects of about 256 rows
-    // at a time.
-    let mut centres: Vec<[f32; 3]> = Vec::with_capacity(rows.len());
-    let mut idx: Vec<usize> = vec![];
-    for (k, r) in runs.iter().enumerate() {
-        idx.extend(r.clone());
-        if idx.len() >= 256 || k + 1 == runs.len() {
-            let x = head_inputs(readout.as_ref(), &rows.tokens, &idx, device);
-            centres.extend(row_triples(decode_articulation(&reader.head, x, cfg).center));
-            idx.clear();
-        }
-    }
-    slot_targets(&centres, &rows.targets.center, &runs)
-}
-
-/// The matching of [`matched_targets`] on given centres: [`slot_matching`]
-/// within each object (a run of rows, the base first), as row indices.
-fn slot_targets(
-    predicted: &[[f32; 3]],
-    truth: &[[f32; 3]],
-    runs: &[std::ops::Range<usize>],
-) -> Vec<usize> {
-    let mut target_of: Vec<usize> = (0..predicted.len()).collect();
-    for r in runs {
-        let pairing = slot_matching(&predicted[r.clone()], &truth[r.clone()]);
-        for (slot, part) in pairing.into_iter().enumerate() {
-            target_of[r.start + slot] = r.start + part;
-        }
-    }
-    target_of
-}
-
 fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
     TrainError::Checkpoint { path: path.to_path_buf(), message: e.to_string() }
 }
@@ -822,11 +752,6 @@ pub fn refit_articulation_head(
         per_state,
         ..cfg.clone()
     };
-    if cfg.match_parts && !cfg.readout {
-        return Err(TrainError::Invalid(
-            "refit --match-parts needs the readout (--readout or --per-state)".into(),
-        ));
-    }
     // 1. The tokens: from the cache file when it is of this network, data
     // and split, else computed (and written there).
     let fingerprint = fingerprint(weights, &dirs, cfg)?;
@@ -888,16 +813,12 @@ pub fn refit_articulation_head(
     let all_holdout: Vec<usize> = (0..holdout.len()).collect();
     let all_holdout_e: Vec<usize> = (0..holdout_e.target.len()).collect();
     let kv_groups = kv.as_ref().map(|kv| (kv, groups.as_slice()));
-    let matching = |r: &Reader, rows: &Rows| {
-        cfg.match_parts.then(|| matched_targets(r, &mcfg, rows, kv_groups, &ad))
-    };
     let score = |r: &Reader| {
-        let target_of = matching(r, &holdout);
         head_losses(
             r,
             &mcfg,
             &cfg.weights,
-            (&holdout, &all_holdout, target_of.as_deref()),
+            (&holdout, &all_holdout),
             (&holdout_e, &all_holdout_e),
             kv_groups,
             &ad,
@@ -912,7 +833,6 @@ pub fn refit_articulation_head(
         holdout: start,
         lr: 0.0,
         seconds: 0.0,
-        rematched: 0.0,
     };
     progress(&RefitProgress::Epoch(first.clone()));
     lines.push(first);
@@ -927,7 +847,6 @@ pub fn refit_articulation_head(
     let mut step = 0usize;
     for epoch in 1..=cfg.epochs {
         let clock = std::time::Instant::now();
-        let target_of = matching(&reader, &train);
         let batches = epoch_batches(&train, cfg.batch, cfg.readout, &mut rng);
         let mut e_order: Vec<usize> = (0..train_e.target.len()).collect();
         e_order.shuffle(&mut rng);
@@ -940,7 +859,7 @@ pub fn refit_articulation_head(
                 &reader,
                 &mcfg,
                 &cfg.weights,
-                (&train, idx, target_of.as_deref()),
+                (&train, idx),
                 (&train_e, &e_idx),
                 kv_groups,
                 &ad,
@@ -963,7 +882,6 @@ pub fn refit_articulation_head(
             holdout: holdout_losses,
             lr,
             seconds: clock.elapsed().as_secs_f64(),
-            rematched: target_of.as_deref().map_or(0.0, rematched_share),
         };
         if holdout_losses.total < best.total {
             (best, best_epoch, best_reader) = (holdout_losses, epoch, reader.clone());
@@ -1058,38 +976,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn slots_are_matched_to_the_nearest_movable_parts_within_each_object() {
-        // Object A (rows 0–3): base, then slots predicting the parts of
-        // rows 3, 1 and 2; its base predicted on part 2 still keeps its own
-        // target. Object B (rows 4–5): one movable part, kept. Object C
-        // (rows 6–8): two slots in the right order, kept.
-        let truth = [
-            [0.0, 0.0, 0.0],
-            [-0.5, 0.0, 0.0],
-            [0.0, 0.0, 0.5],
-            [0.5, 0.0, 0.0],
-            [0.0, 0.0, 0.0],
-            [0.3, 0.0, 0.0],
-            [0.0, 0.0, 0.0],
-            [0.0, -0.4, 0.0],
-            [0.0, 0.4, 0.0],
-        ];
-        let predicted = [
-            [0.0, 0.0, 0.45],
-            [0.45, 0.0, 0.1],
-            [-0.4, 0.0, 0.0],
-            [0.1, 0.0, 0.4],
-            [0.0, 0.0, 0.0],
-            [-0.9, 0.0, 0.0],
-            [0.0, 0.0, 0.0],
-            [0.0, -0.1, 0.0],
-            [0.0, 0.1, 0.0],
-        ];
+    fn object_runs_split_rows_by_object() {
         let runs = object_runs(&[7, 7, 7, 7, 2, 2, 5, 5, 5]);
         assert_eq!(runs, vec![0..4, 4..6, 6..9]);
-        let target_of = slot_targets(&predicted, &truth, &runs);
-        assert_eq!(target_of, vec![0, 3, 1, 2, 4, 5, 6, 7, 8]);
-        assert!((rematched_share(&target_of) - 3.0 / 9.0).abs() < 1e-6);
     }
 
     #[test]

@@ -14,7 +14,7 @@
 use crate::data::{sample_dirs, SupervisionView, TrainSample};
 use crate::loader::{picks_for_step, Prefetcher};
 use crate::losses::{
-    articulation_losses, existence_loss, rematched_share, row_triples, slot_matching, LossWeights,
+    articulation_losses, existence_loss, LossWeights,
 };
 use art_core::JointKind;
 use art_model::{ArtModel, ModelConfig};
@@ -140,19 +140,11 @@ pub struct TrainConfig {
     /// Write a validation grid every this many steps (0: never).
     #[serde(default)]
     pub val_every: usize,
-    /// Detach the renders from the graph (a control: nothing learns from
-    /// the rendering losses then). Off in real runs.
+    /// Detach the renders from the graph (a control for tests: nothing
+    /// learns from the rendering losses then). Off in real runs, and then
+    /// not written to train.json.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub cut_render_gradients: bool,
-    /// Articulated stage: train each movable slot on the true part whose
-    /// box centre is nearest its predicted one ([`slot_matching`], DETR's
-    /// set loss; every loss, the per-part images included, follows the
-    /// pairing) instead of the part of the same index. Beyond the paper,
-    /// whose ablation finds the dataset's part order better when training
-    /// from scratch; this is for continuing a run trained in that order,
-    /// where a slot that cannot tell which of several alike cells is its own
-    /// otherwise learns the mean of them.
-    #[serde(default)]
-    pub match_parts: bool,
 }
 
 impl TrainConfig {
@@ -184,7 +176,6 @@ impl TrainConfig {
             val_every: 0,
             lpips_crop: default_lpips_crop(),
             cut_render_gradients: false,
-            match_parts: false,
         }
     }
 
@@ -259,10 +250,6 @@ pub struct StepMetrics {
     pub psnr: f32,
     /// Mean absolute error of box, axis, pivot and dynamics.
     pub articulation_error: f32,
-    /// With `match_parts`: the share of slots trained on another slot's
-    /// part this step (0 without).
-    #[serde(default)]
-    pub rematched: f32,
     pub lr: f64,
     pub beta: f64,
     pub seconds: f64,
@@ -498,23 +485,6 @@ fn object_losses(
     } else {
         full.clone()
     };
-    // The set loss: every loss below sees the sample's parts in the order
-    // of the slots they are paired with.
-    let reordered;
-    let mut rematched = 0.0f32;
-    let sample = if cfg.match_parts && articulated {
-        let centres = row_triples(out.articulation.center.clone().detach());
-        let target_of = slot_matching(&centres, &sample.targets.center);
-        rematched = rematched_share(&target_of);
-        if rematched == 0.0 {
-            sample
-        } else {
-            reordered = sample.reordered(&target_of);
-            &reordered
-        }
-    } else {
-        sample
-    };
     let w = &cfg.weights;
     let zero = || Tensor::<1>::zeros([1], device);
     // Rendering losses, per part, on random rays of every state.
@@ -603,7 +573,6 @@ fn object_losses(
         lpips: scalar(&lpips_loss),
         psnr: -10.0 * rgb_mse.max(1e-10).log10(),
         articulation_error: articulation_error(&out, sample),
-        rematched,
         ..Default::default()
     };
     split.losses = clock.elapsed().as_secs_f64();
@@ -1026,7 +995,7 @@ fn placeholder(cfg: &TrainConfig, device: &Device) -> Result<Trainable, TrainErr
 impl StepMetrics {
     /// The per-object values that a batch averages, in one list (so adding a
     /// metric means adding it here once).
-    fn averaged_mut(&mut self) -> [&mut f32; 16] {
+    fn averaged_mut(&mut self) -> [&mut f32; 15] {
         [
             &mut self.loss,
             &mut self.rgb,
@@ -1043,7 +1012,6 @@ impl StepMetrics {
             &mut self.lpips,
             &mut self.psnr,
             &mut self.articulation_error,
-            &mut self.rematched,
         ]
     }
 }

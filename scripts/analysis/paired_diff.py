@@ -9,7 +9,7 @@ their count, the mean paired difference, its standard error and the 2.5th and
 97.5th percentiles of the mean over 4,000 resamples (seeded, so the same run
 gives the same interval).
 
-Usage: scripts/analysis/paired-diff.py BENCH [METRIC]   (METRIC: motion_type_acc)
+Usage: scripts/analysis/paired_diff.py BENCH [METRIC]   (METRIC: motion_type_acc)
 """
 import json
 import math

@@ -13,11 +13,11 @@ matching on box centres pairs them with.
 
 Not part of the tool (needs numpy, scipy, pillow and torch from PyPI):
 
-  scripts/analysis/crop-type-probe.py crops runs/data-train train.npz --jitter 0.04 --size-jitter 0.15
-  scripts/analysis/crop-type-probe.py crops runs/data-val-large vl-true.npz
-  scripts/analysis/crop-type-probe.py crops runs/data-val-large vl-noisy.npz --jitter 0.08
-  scripts/analysis/crop-type-probe.py crops runs/data-val-large vl-pred.npz --bench BENCH
-  scripts/analysis/crop-type-probe.py train train.npz vl-true.npz vl-noisy.npz vl-pred.npz
+  scripts/analysis/crop_type_probe.py crops runs/data-train train.npz --jitter 0.04 --size-jitter 0.15
+  scripts/analysis/crop_type_probe.py crops runs/data-val-large vl-true.npz
+  scripts/analysis/crop_type_probe.py crops runs/data-val-large vl-noisy.npz --jitter 0.08
+  scripts/analysis/crop_type_probe.py crops runs/data-val-large vl-pred.npz --bench BENCH
+  scripts/analysis/crop_type_probe.py train train.npz vl-true.npz vl-noisy.npz vl-pred.npz
 """
 import argparse
 import json

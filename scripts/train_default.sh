@@ -4,7 +4,7 @@
 # initialised from it, then the articulation-head refit on frozen tokens
 # (RUN/refit is the weights folder that weights/tiny holds). Every step is deterministic (seeded) and
 # resumable: run it again to continue where it stopped (each stage resumes
-# from RUN/checkpoint). Usage: scripts/train-default.sh [WORK_DIR]
+# from RUN/checkpoint). Usage: scripts/train_default.sh [WORK_DIR]
 set -euo pipefail
 work=${1:-runs}
 art=${ART:-target/release/art}

@@ -11,7 +11,7 @@ of the predicted change with the true one, and with the prediction on the
 swapped capture: a model that reads each state from its own images swaps
 its predictions (correlation near -1); a state-blind one does not (+1).
 
-Usage: scripts/analysis/state-swap.py WEIGHTS DATA WORK [ART_BINARY]
+Usage: scripts/analysis/state_swap.py WEIGHTS DATA WORK [ART_BINARY]
 (e.g. weights/tiny runs/data-val /tmp/swap target/release/art).
 """
 import json
