@@ -54,9 +54,7 @@
 //! reweighting towards objects with more parts, which we accept.
 
 use crate::data::{load_inputs, sample_dirs, Targets};
-use crate::losses::{
-    articulation_losses, binary_cross_entropy, LossWeights,
-};
+use crate::losses::{articulation_losses, binary_cross_entropy, LossWeights};
 use crate::train::TrainError;
 use art_core::formats::capture::Capture;
 use art_model::heads::ArticulationHead;
@@ -827,13 +825,7 @@ pub fn refit_articulation_head(
     };
     let start = score(&reader);
     let mut lines = Vec::with_capacity(cfg.epochs + 1);
-    let first = RefitEpoch {
-        epoch: 0,
-        train_loss: 0.0,
-        holdout: start,
-        lr: 0.0,
-        seconds: 0.0,
-    };
+    let first = RefitEpoch { epoch: 0, train_loss: 0.0, holdout: start, lr: 0.0, seconds: 0.0 };
     progress(&RefitProgress::Epoch(first.clone()));
     lines.push(first);
     let (mut best, mut best_epoch, mut best_reader) = (start, 0, reader.clone());

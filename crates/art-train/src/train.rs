@@ -13,9 +13,7 @@
 
 use crate::data::{sample_dirs, SupervisionView, TrainSample};
 use crate::loader::{picks_for_step, Prefetcher};
-use crate::losses::{
-    articulation_losses, existence_loss, LossWeights,
-};
+use crate::losses::{articulation_losses, existence_loss, LossWeights};
 use art_core::JointKind;
 use art_model::{ArtModel, ModelConfig};
 use art_render::{render, FieldConfig, FieldDecoder, Parts, Rays, RenderOptions};
