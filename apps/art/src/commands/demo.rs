@@ -2,7 +2,9 @@
 //! test-split object of a random category, reconstruct it with the default
 //! weights, evaluate it, write a contact sheet, print a summary.
 
+use super::common::weights_or_bundled;
 use anyhow::{Context, Result};
+use art_core::atomic::claim_output;
 use art_core::{ArticulatedObject, Motion};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -15,7 +17,7 @@ const DEMO_NOVEL: usize = 4;
 
 /// Arguments of `art demo`.
 #[derive(clap::Args, Debug)]
-pub struct DemoArgs {
+pub struct Args {
     /// Picks the category and the test-split object (default: from the
     /// clock; printed, so a run can be repeated).
     #[arg(long)]
@@ -60,7 +62,14 @@ fn metric(v: Option<f64>, decimals: usize) -> String {
     v.map_or("–".into(), |v| format!("{v:.decimals$}"))
 }
 
-pub fn demo(a: DemoArgs, weights_dir: &Path) -> Result<()> {
+pub fn run(args: Args) -> Result<()> {
+    let weights = weights_or_bundled(args.weights.clone())?;
+    let _claim = claim_output(&args.out, &[&weights], args.force)?;
+    crate::bundled::install_lpips()?;
+    demo(args, &weights)
+}
+
+fn demo(a: Args, weights_dir: &Path) -> Result<()> {
     use art_data::dataset::{generate, DatasetSpec, Split, SPLIT_SIZE};
     use art_data::Category;
     let started = Instant::now();

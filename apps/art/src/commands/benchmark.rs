@@ -2,12 +2,14 @@
 //! beside the mean-prior baseline; writes OUT/metrics.jsonl, OUT/report.md,
 //! OUT/*.png and OUT/recon/<sample>/ (the reconstructions).
 
+use super::common::{progress_bar, weights_or_bundled};
 use anyhow::{Context, Result};
+use art_core::atomic::claim_output;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `art benchmark`.
 #[derive(clap::Args, Debug)]
-pub struct BenchmarkArgs {
+pub struct Args {
     /// Dataset split to benchmark (sample folders from `art generate`).
     #[arg(long)]
     pub data: PathBuf,
@@ -37,7 +39,16 @@ pub struct BenchmarkArgs {
     pub force: bool,
 }
 
-pub fn benchmark(a: BenchmarkArgs, weights_dir: &Path) -> Result<()> {
+pub fn run(args: Args) -> Result<()> {
+    let weights = weights_or_bundled(args.weights.clone())?;
+    let mut inputs = vec![args.data.as_path(), weights.as_path()];
+    inputs.extend(args.baseline_data.as_deref());
+    let _claim = claim_output(&args.out, &inputs, args.force)?;
+    crate::bundled::install_lpips()?;
+    benchmark(args, &weights)
+}
+
+fn benchmark(a: Args, weights_dir: &Path) -> Result<()> {
     use art_bench::report::{write_report, ReportInfo};
     use art_bench::run::{run_benchmark, sample_dirs, write_metrics_jsonl, BenchOptions};
     let started = std::time::Instant::now();
@@ -60,13 +71,7 @@ pub fn benchmark(a: BenchmarkArgs, weights_dir: &Path) -> Result<()> {
         opts.eval.lpips = Some(art_eval::lpips_hook(lpips, device));
     }
     let dir = art_core::atomic::AtomicDir::create(&a.out)?;
-    let bar = indicatif::ProgressBar::new(samples.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "[{elapsed_precise}] {bar:30} {pos}/{len} samples ({eta} left) {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
+    let bar = progress_bar(samples.len() as u64, "samples ({eta} left) {msg}");
     let results = run_benchmark(
         &samples,
         &weights,

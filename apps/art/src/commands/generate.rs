@@ -1,0 +1,128 @@
+//! `art generate`: a dataset of procedural articulated objects, one sample
+//! folder per object sequence (capture + per-part images + novel views +
+//! ground truth).
+
+use super::common::progress_bar;
+use anyhow::{bail, Context, Result};
+use std::path::PathBuf;
+
+/// Arguments of `art generate`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A category (laptop, dishwasher, fridge, drawer-cabinet, bucket,
+    /// microwave, storage, static) or `all` (every articulated category).
+    #[arg(long, default_value = "all")]
+    pub category: String,
+    /// Objects per category.
+    #[arg(long, default_value_t = 10, value_parser = crate::args::at_least_one::<u64>())]
+    pub count: u64,
+    /// First object seed inside the split.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Split (disjoint seed ranges): train, val or test.
+    #[arg(long, default_value = "train")]
+    pub split: String,
+    /// Sequences (trajectories) per object.
+    #[arg(long, default_value_t = 1, value_parser = crate::args::at_least_one::<u64>())]
+    pub sequences: u64,
+    /// Input views per state (1 to 64).
+    #[arg(long, default_value_t = 4, value_parser = crate::args::within::<usize>(1, crate::args::MAX_VIEWS))]
+    pub views: usize,
+    /// Articulation states per sequence (1 to 16).
+    #[arg(long, default_value_t = 2, value_parser = crate::args::within::<usize>(1, art_core::formats::capture::MAX_STATES as u64))]
+    pub states: usize,
+    /// Held-out novel views per state (0 to 64).
+    #[arg(long, default_value_t = 8, value_parser = crate::args::within::<usize>(0, crate::args::MAX_VIEWS))]
+    pub novel: usize,
+    /// Extra supervision views per state, written to `supervise/`: random
+    /// cameras that are not network inputs, with per-part images, which
+    /// `art train` also fits (default: 8 for the train split, 0 otherwise; at most 64).
+    #[arg(long, value_parser = crate::args::within::<usize>(0, crate::args::MAX_VIEWS))]
+    pub supervision_views: Option<usize>,
+    /// Input resolution (square images, 8 to 2048 px).
+    #[arg(long, default_value_t = 128, value_parser = crate::args::within::<u32>(8, crate::args::MAX_RES))]
+    pub res: u32,
+    /// Per-part supervision resolution (default: 2 × --res; 8 to 2048 px).
+    #[arg(long, value_parser = crate::args::within::<u32>(8, crate::args::MAX_RES))]
+    pub sup_res: Option<u32>,
+    /// Background colour, R,G,B in [0, 1].
+    #[arg(long, value_delimiter = ',', default_value = "1,1,1")]
+    pub background: Vec<f32>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output dataset folder.
+    #[arg(short, long)]
+    pub out: PathBuf,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    use art_data::dataset::{generate, DatasetSpec, Outcome, Split};
+    use art_data::Category;
+    let categories = if args.category == "all" {
+        Category::ARTICULATED.to_vec()
+    } else {
+        vec![Category::from_name(&args.category)
+            .with_context(|| format!("--category: unknown category `{}`", args.category))?]
+    };
+    let split = Split::from_name(&args.split)
+        .with_context(|| format!("--split: expected train, val or test, got `{}`", args.split))?;
+    if args.background.len() != 3 || args.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        bail!("--background: expected R,G,B in [0, 1], got {:?}", args.background);
+    }
+    if args.views == 0 || args.states == 0 || args.res < 8 {
+        bail!("--views and --states must be at least 1 and --res at least 8");
+    }
+    let sample = art_data::sample::SampleSettings {
+        views: args.views,
+        states: args.states,
+        novel: args.novel,
+        supervision: args.supervision_views.unwrap_or(if split == Split::Train { 8 } else { 0 }),
+        res: args.res,
+        sup_res: args.sup_res.unwrap_or(2 * args.res),
+        background: [args.background[0], args.background[1], args.background[2]],
+        ..Default::default()
+    };
+    let spec = DatasetSpec {
+        categories,
+        count: args.count,
+        seed: args.seed,
+        split,
+        sequences: args.sequences,
+        sample,
+    };
+    let total = art_data::dataset::jobs(&spec)?.len();
+    if let Some(t) = args.threads {
+        rayon_threads(t)?;
+    }
+    let bar = progress_bar(total as u64, "samples ({per_sec}, eta {eta}) {msg}");
+    let start = std::time::Instant::now();
+    let results = generate(&spec, &args.out, &|job, _| {
+        bar.set_message(job.name());
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    let (mut written, mut images, mut encode, mut render) = (0usize, 0usize, 0.0, 0.0);
+    for (_, o) in &results {
+        if let Outcome::Written(s) = o {
+            written += 1;
+            images += s.images;
+            encode += s.encode_s;
+            render += s.render_s;
+        }
+    }
+    let skipped = results.len() - written;
+    let worker_s = (secs * rayon::current_num_threads() as f64).max(1e-9);
+    println!(
+        "generated {written} samples ({skipped} already there), {images} images in {secs:.1} s: {:.2} samples/s; render {:.0}%, PNG encoding {:.0}% of worker time",
+        written as f64 / secs.max(1e-9),
+        100.0 * render / worker_s,
+        100.0 * encode / worker_s,
+    );
+    Ok(())
+}
+
+fn rayon_threads(n: usize) -> Result<()> {
+    rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")
+}

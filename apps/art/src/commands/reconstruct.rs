@@ -1,0 +1,91 @@
+//! `art reconstruct`: an articulated object from a capture folder, with the
+//! given or the bundled weights: parts.json, object.urdf, meshes/,
+//! object.glb, field.safetensors, timings.json (and, with --view, view.html).
+
+use super::common::{progress_bar, weights_or_bundled};
+use anyhow::{Context, Result};
+use art_core::atomic::claim_output;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `art reconstruct`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Capture folder (transforms.json, images/, optional masks/).
+    pub capture: PathBuf,
+    /// Number of parts with the base, or `auto` (default: the capture's part_count, else auto).
+    #[arg(long)]
+    pub parts: Option<String>,
+    /// Weights folder (model.safetensors + decoder.safetensors, as `art train`
+    /// writes in RUN/checkpoint). Default: the bundled weights/tiny.
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Marching-cubes cells along each part box's longest side (4 to 512).
+    #[arg(long, default_value_t = 96, value_parser = crate::args::within::<usize>(4, crate::args::MAX_MESH_RES))]
+    pub mesh_res: usize,
+    /// Print the seconds per stage.
+    #[arg(long)]
+    pub timings: bool,
+    /// Also write OUT/view.html (`art view`), with the capture's cameras.
+    #[arg(long)]
+    pub view: bool,
+    /// Output folder, written atomically. An existing one is replaced only
+    /// if an art command wrote it (or with --force), never if it holds an input.
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// Replace OUT even when it is not an art output (see `--out`).
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let weights_dir = weights_or_bundled(args.weights.clone())?;
+    let _claim = claim_output(&args.out, &[&args.capture, &weights_dir], args.force)?;
+    reconstruct(&args, &weights_dir)?;
+    if args.view {
+        let opts = art_view::ViewOptions { capture: Some(args.capture), ..Default::default() };
+        let page = args.out.join("view.html");
+        art_view::write_view(&args.out, &opts, &page)?;
+        println!("wrote {}", page.display());
+    }
+    Ok(())
+}
+
+/// The reconstruction itself, written to `args.out`.
+fn reconstruct(args: &Args, weights_dir: &Path) -> Result<()> {
+    use art_recon::{load_weights, reconstruct, write_reconstruction, PartCount, ReconOptions};
+    let started = std::time::Instant::now();
+    let parts = match args.parts.as_deref() {
+        None => PartCount::FromCapture,
+        Some("auto") => PartCount::Auto,
+        Some(n) => PartCount::Fixed(
+            n.parse()
+                .with_context(|| format!("--parts: expected a number or `auto`, got `{n}`"))?,
+        ),
+    };
+    let w = load_weights(weights_dir, &art_model::default_device())?;
+    let bar = progress_bar(0, "{msg}");
+    let progress = {
+        let bar = bar.clone();
+        art_recon::Progress::new(move |stage, done, all| {
+            bar.set_length(all as u64);
+            bar.set_position(done as u64);
+            bar.set_message(stage.to_string());
+        })
+    };
+    let opts = ReconOptions { parts, mesh_res: args.mesh_res, progress, ..Default::default() };
+    let rec = reconstruct(&args.capture, &w, &opts);
+    bar.finish_and_clear();
+    let rec = rec?;
+    for warning in &rec.warnings {
+        eprintln!("warning: {warning}");
+    }
+    let t = write_reconstruction(&rec, &w, &args.out, started)?;
+    println!("wrote {} ({} parts) in {:.2} s", args.out.display(), rec.object.parts.len(), t.total);
+    if args.timings {
+        println!(
+            "read {:.3} s, preprocess {:.3} s, forward {:.3} s, meshing {:.3} s, export {:.3} s",
+            t.read, t.preprocess, t.forward, t.mesh, t.export
+        );
+    }
+    Ok(())
+}

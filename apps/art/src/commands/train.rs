@@ -1,0 +1,116 @@
+//! `art train`: train ART on a generated dataset (or continue a run with
+//! --resume); writes RUN/checkpoint/, RUN/metrics.jsonl, RUN/train.json and
+//! the validation grids.
+
+use super::common::{progress_bar, set_loss_weights};
+use anyhow::{bail, Context, Result};
+use std::path::PathBuf;
+
+/// Arguments of `art train`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Model preset: tiny, small or paper.
+    #[arg(long, default_value = "tiny")]
+    pub preset: String,
+    /// Dataset folder (sample folders from `art generate`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Total optimisation steps (the learning-rate and β schedules span them).
+    #[arg(long, default_value_t = 1000, value_parser = crate::args::at_least_one::<usize>())]
+    pub steps: usize,
+    /// Stop (with a checkpoint) after this many steps, short of --steps: for
+    /// a run split across sessions; continue it later with --resume.
+    #[arg(long)]
+    pub stop_at: Option<usize>,
+    /// pretrain (static objects: rendering + box losses) or articulated (all losses).
+    #[arg(long, default_value = "articulated")]
+    pub stage: String,
+    /// Start from these model weights (a pre-training checkpoint's model.safetensors; the decoder.safetensors beside it is loaded too).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Objects per step.
+    #[arg(long, default_value_t = 2, value_parser = crate::args::at_least_one::<usize>())]
+    pub batch: usize,
+    /// Random rays per state and object.
+    #[arg(long, default_value_t = 512, value_parser = crate::args::at_least_one::<usize>())]
+    pub rays: usize,
+    /// Peak learning rate.
+    #[arg(long, default_value_t = 4e-4, value_parser = crate::args::positive)]
+    pub lr: f64,
+    /// Checkpoint every this many steps.
+    #[arg(long, default_value_t = 100, value_parser = crate::args::at_least_one::<usize>())]
+    pub checkpoint_every: usize,
+    /// Write a validation grid (RUN/val/step_N.png) every this many steps (0: never).
+    #[arg(long, default_value_t = 500)]
+    pub val_every: usize,
+    /// Sample folder for the validation grids (default: the first training sample).
+    #[arg(long)]
+    pub val: Option<PathBuf>,
+    /// Loss weights to change, e.g. `motion=0.5,bbox=2` (names: rgb, mask,
+    /// lpips, motion, bbox, giou, axis, pivot, dynamics, existence, limit).
+    #[arg(long, value_delimiter = ',')]
+    pub loss_weights: Vec<String>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    /// Run folder: checkpoint/, metrics.jsonl, train.json.
+    #[arg(short, long)]
+    pub out: PathBuf,
+}
+
+/// `art train`; a run that fails before its first checkpoint leaves no run
+/// folder behind (when it made the folder).
+pub fn run(args: Args) -> Result<()> {
+    crate::bundled::install_lpips()?;
+    let (out, created) = (args.out.clone(), !args.out.exists());
+    let result = run_training(args);
+    if result.is_err() && created && !out.join("checkpoint").exists() {
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    result
+}
+
+fn run_training(a: Args) -> Result<()> {
+    use art_train::train::{Stage, TrainConfig, Trainer};
+    let model = art_model::ModelConfig::preset(&a.preset)
+        .with_context(|| format!("--preset: expected paper, small or tiny, got `{}`", a.preset))?;
+    let stage = match a.stage.as_str() {
+        "pretrain" => Stage::Pretrain,
+        "articulated" => Stage::Articulated,
+        other => bail!("--stage: expected pretrain or articulated, got `{other}`"),
+    };
+    let mut cfg = TrainConfig::new(model, stage, a.steps);
+    cfg.batch = a.batch;
+    cfg.rays_per_state = a.rays;
+    cfg.lr = a.lr;
+    cfg.seed = a.seed;
+    cfg.checkpoint_every = a.checkpoint_every;
+    cfg.val_every = a.val_every;
+    set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
+    let device = art_model::device_by_name(&a.device)?.autodiff();
+    let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;
+    if let Some(v) = a.val {
+        trainer.set_validation_sample(v);
+    }
+    let bar = progress_bar(a.steps as u64, "steps {msg}");
+    bar.set_position(trainer.step as u64);
+    trainer.run_until(a.stop_at.unwrap_or(a.steps), &mut |m| {
+        bar.set_position(m.step as u64 + 1);
+        bar.set_message(format!(
+            "loss {:.4} psnr {:.1} dB art-err {:.3} {:.2} s/step",
+            m.loss, m.psnr, m.articulation_error, m.seconds
+        ));
+    })?;
+    bar.finish();
+    println!(
+        "trained {} steps; checkpoint in {}",
+        trainer.step,
+        a.out.join("checkpoint").display()
+    );
+    Ok(())
+}
