@@ -1,0 +1,484 @@
+//! The reconstruction itself: read and check the capture, preprocess every
+//! view, one forward pass of the network, articulation to physical values
+//! ([`object_from_output`]), and marching cubes of every part's SDF inside
+//! its box with colours from the RGB field ([`reconstruct`]); plus the
+//! options, the weights and the in-memory [`Reconstruction`] it makes.
+
+use crate::host_field::HostField;
+use crate::ReconError;
+use art_core::formats::capture::Capture;
+use art_core::kinematics::physical_from_normalised;
+use art_core::{Aabb, ArticulatedObject, Joint, JointKind, Part, TriMesh, UnitVec3, Vec3};
+use art_data::preprocess::{frame_mask, prepare_view};
+use art_mesh::{
+    bake_texture, box_mesh, colorize, extract_mesh, is_degenerate, CleanOptions,
+    MarchingCubesOptions,
+};
+use art_model::{ArtModel, Articulation, ModelConfig, View};
+use art_render::{FieldConfig, FieldDecoder};
+use burn::tensor::{Device, Tensor};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// How many parts to reconstruct.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PartCount {
+    /// The given count (the base included).
+    Fixed(usize),
+    /// The capture's `part_count`, or else the existence head's estimate.
+    FromCapture,
+    /// The existence head's estimate (beyond the paper).
+    Auto,
+}
+
+/// Options of [`reconstruct`].
+#[derive(Debug, Clone)]
+pub struct ReconOptions {
+    pub parts: PartCount,
+    /// Marching-cubes cells along each part box's longest side.
+    pub mesh_res: usize,
+    /// Texture size of the baked OBJ textures.
+    pub texture_size: u32,
+    /// Most triangles per part: above it the part is extracted again at a
+    /// coarser resolution (halving the cells), so a noisy field cannot make
+    /// meshes of millions of triangles.
+    pub max_triangles: usize,
+    /// Told how far the long stages are (reading the frames, meshing the
+    /// parts), for a progress bar.
+    pub progress: Progress,
+}
+
+/// A progress hook of [`reconstruct`]: called with the stage's name, the
+/// items done and the items in all, after each frame read and part meshed.
+#[derive(Clone, Default)]
+pub struct Progress(Option<std::sync::Arc<ProgressFn>>);
+
+/// The function behind a [`Progress`]: `(stage, done, all)`.
+pub type ProgressFn = dyn Fn(&str, usize, usize) + Send + Sync;
+
+impl Progress {
+    pub fn new(f: impl Fn(&str, usize, usize) + Send + Sync + 'static) -> Self {
+        Progress(Some(std::sync::Arc::new(f)))
+    }
+
+    fn report(&self, stage: &str, done: usize, all: usize) {
+        if let Some(f) = &self.0 {
+            f(stage, done, all);
+        }
+    }
+}
+
+impl std::fmt::Debug for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() { "Progress(hook)" } else { "Progress(none)" })
+    }
+}
+
+impl Default for ReconOptions {
+    fn default() -> Self {
+        ReconOptions {
+            parts: PartCount::FromCapture,
+            mesh_res: 96,
+            texture_size: 512,
+            max_triangles: 40_000,
+            progress: Progress::default(),
+        }
+    }
+}
+
+/// Trained weights: the network and the field decoder.
+#[derive(Debug)]
+pub struct Weights {
+    pub model: ArtModel,
+    pub decoder: FieldDecoder,
+}
+
+/// Loads a weights folder: `model.safetensors` (+ `model.json`) and
+/// `decoder.safetensors` (+ `decoder.json`), as `art train` writes them in
+/// `RUN/checkpoint/`.
+pub fn load_weights(dir: &Path, device: &Device) -> Result<Weights, ReconError> {
+    let bad = |p: &Path, m: String| ReconError::Weights { path: p.to_path_buf(), message: m };
+    if !dir.is_dir() {
+        return Err(bad(dir, "weights folder does not exist (expected model.safetensors and decoder.safetensors in it)".into()));
+    }
+    let model = art_model::checkpoint::load(&dir.join("model.safetensors"), None, device)?;
+    let dec_json = dir.join("decoder.json");
+    let text = std::fs::read_to_string(&dec_json).map_err(|e| bad(&dec_json, e.to_string()))?;
+    let field: FieldConfig =
+        serde_json::from_str(&text).map_err(|e| bad(&dec_json, e.to_string()))?;
+    if field.plane_channels != model.config.plane_channels {
+        return Err(bad(
+            &dec_json,
+            format!(
+                "decoder expects {} plane channels, the model makes {}",
+                field.plane_channels, model.config.plane_channels
+            ),
+        ));
+    }
+    let mut decoder = field.init(device);
+    art_model::checkpoint::load_module(&mut decoder, &dir.join("decoder.safetensors"))?;
+    Ok(Weights { model, decoder })
+}
+
+/// Seconds per stage (`timings.json`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Timings {
+    pub read: f64,
+    pub preprocess: f64,
+    pub forward: f64,
+    pub mesh: f64,
+    pub export: f64,
+    pub total: f64,
+}
+
+/// Where the meshing stage of one part went (for benchmarks; not written).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PartMeshProfile {
+    /// Marching-cubes runs (more than one when a mesh had too many
+    /// triangles and was extracted again at half the cells).
+    pub extractions: usize,
+    /// Cells along the longest side of the kept extraction.
+    pub cells: usize,
+    /// SDF queries of all extractions.
+    pub sdf_queries: usize,
+    /// Seconds in the SDF closure (field queries) of all extractions.
+    pub sdf_s: f64,
+    /// Seconds of all extractions (field queries, marching cubes, clean-up).
+    pub extract_s: f64,
+    /// Seconds of colouring (colour queries) and of texture baking.
+    pub color_s: f64,
+    pub bake_s: f64,
+    /// Triangles of the final mesh.
+    pub triangles: usize,
+    /// The extraction was empty or flat and the part's box stands in.
+    pub box_fallback: bool,
+}
+
+/// A reconstruction in memory.
+#[derive(Debug, Clone)]
+pub struct Reconstruction {
+    /// Parts with meshes (vertex colours), values per input state.
+    pub object: ArticulatedObject,
+    /// The same meshes with baked textures (for OBJ/MTL).
+    pub textured: Vec<TriMesh>,
+    /// Hexa-planes `[P, 6, C, R, R]` and boxes, for `field.safetensors`.
+    pub planes: Tensor<5>,
+    pub center: Tensor<2>,
+    pub size: Tensor<2>,
+    pub timings: Timings,
+    /// Warnings to show the user (e.g. masks estimated from the background).
+    pub warnings: Vec<String>,
+    /// Per part, where the meshing time went.
+    pub mesh_profile: Vec<PartMeshProfile>,
+    /// Per part, the existence head's probability (`scores.json`; beyond
+    /// the paper, which takes the part count as given).
+    pub existence: Vec<f64>,
+}
+
+fn rows(t: &Tensor<2>) -> Vec<Vec<f64>> {
+    let [n, m] = t.dims();
+    let v: Vec<f32> = t.clone().into_data().iter::<f32>().collect();
+    (0..n).map(|i| (0..m).map(|j| v[i * m + j] as f64).collect()).collect()
+}
+
+/// Turns the network's outputs into an articulated object (no meshes yet):
+/// motion type by argmax, values `2π·S` / `2r·S`, prismatic pivot at the box
+/// centre, limits `[min(0, values), max(values)]` (FORMATS.md), or, where
+/// the model has the limit output (beyond the paper), `[min(0, values),
+/// max(values ∪ {U_phys})]` with `U_phys = 2π·U` / `2r·U`, so the range
+/// always covers the observed states.
+pub fn object_from_output(
+    out: &Articulation,
+    cfg: &ModelConfig,
+    states: usize,
+) -> ArticulatedObject {
+    let (c, s, ax, pv, dy, ml) = (
+        rows(&out.center),
+        rows(&out.size),
+        rows(&out.axis),
+        rows(&out.pivot),
+        rows(&out.dynamics),
+        rows(&out.motion_logits),
+    );
+    let upper = out.limit.as_ref().map(rows);
+    let v3 = |r: &[f64]| Vec3::new(r[0], r[1], r[2]);
+    let parts = (0..c.len())
+        .map(|k| {
+            let bbox = Aabb { center: v3(&c[k]), size: v3(&s[k]).map(|x| x.max(1e-4)) };
+            if k == 0 {
+                return Part {
+                    name: "base".into(),
+                    bbox,
+                    joint: None,
+                    values: vec![0.0; states],
+                    mesh: None,
+                };
+            }
+            let kind = if ml[k][1] > ml[k][0] { JointKind::Revolute } else { JointKind::Prismatic };
+            let values: Vec<f64> =
+                (0..states).map(|t| physical_from_normalised(kind, dy[k][t], cfg.radius)).collect();
+            let axis = v3(&ax[k]);
+            let axis = if axis.norm() > 1e-9 {
+                UnitVec3::new_normalize(axis)
+            } else {
+                UnitVec3::new_normalize(Vec3::z())
+            };
+            let pivot = if kind == JointKind::Prismatic { bbox.center } else { v3(&pv[k]) };
+            let lo = values.iter().copied().fold(0.0, f64::min);
+            let observed = values.iter().copied().fold(0.0, f64::max);
+            let hi = match &upper {
+                Some(u) => observed.max(physical_from_normalised(kind, u[k][0], cfg.radius)),
+                None => observed,
+            };
+            Part {
+                name: format!("part_{k}"),
+                bbox,
+                joint: Some(Joint { kind, axis, pivot, limits: [lo, hi] }),
+                values,
+                mesh: None,
+            }
+        })
+        .collect();
+    ArticulatedObject { radius: cfg.radius, category: None, parts }
+}
+
+/// Longest image side kept when reading a capture: larger images are
+/// shrunk as they are read (the network sees a crop of the object resized to
+/// its input size, far below this).
+pub const READ_MAX_SIDE: u32 = 1024;
+/// The object must cover at least this many pixels of every input image…
+pub const MIN_OBJECT_PIXELS: f64 = 16.0;
+/// …and at least this fraction of it; less is an empty or failed mask.
+pub const MIN_OBJECT_FRACTION: f64 = 1e-4;
+
+/// Reconstructs the capture at `capture_dir` with `weights`.
+pub fn reconstruct(
+    capture_dir: &Path,
+    weights: &Weights,
+    opts: &ReconOptions,
+) -> Result<Reconstruction, ReconError> {
+    let start = Instant::now();
+    let cfg = &weights.model.config;
+    let cap = Capture::read(capture_dir)?;
+    let json = capture_dir.join("transforms.json");
+    let (w0, h0) = (cap.frames[0].camera.intrinsics.width, cap.frames[0].camera.intrinsics.height);
+    if let Some(i) = cap
+        .frames
+        .iter()
+        .position(|f| (f.camera.intrinsics.width, f.camera.intrinsics.height) != (w0, h0))
+    {
+        return Err(art_core::Error::field(
+            &json,
+            format!("frames[{i}].w"),
+            format!(
+                "frames have mixed sizes ({w0}×{h0} and {}×{})",
+                cap.frames[i].camera.intrinsics.width, cap.frames[i].camera.intrinsics.height
+            ),
+        )
+        .into());
+    }
+    if cap.state_count != cfg.states {
+        return Err(art_core::Error::field(
+            &json,
+            "frames[].state",
+            format!(
+                "the capture has {} states, the model was trained for {}",
+                cap.state_count, cfg.states
+            ),
+        )
+        .into());
+    }
+    let mut images = Vec::with_capacity(cap.frames.len());
+    let mut warnings = vec![];
+    for i in 0..cap.frames.len() {
+        let (img, camera) = cap.load_image_at_most(i, READ_MAX_SIDE)?;
+        let (mask, estimated) = frame_mask(&img, cap.background);
+        if estimated && warnings.is_empty() {
+            warnings.push(format!(
+                "{}: no masks (neither masks/ nor alpha); segmenting against the background colour",
+                capture_dir.display()
+            ));
+        }
+        let covered = mask.iter().filter(|&&m| m > 0.5).count() as f64;
+        let area = covered / mask.len().max(1) as f64;
+        if covered < MIN_OBJECT_PIXELS || area < MIN_OBJECT_FRACTION {
+            let frame = &cap.frames[i];
+            let source = frame.mask.as_ref().unwrap_or(&frame.image);
+            return Err(art_core::Error::field(
+                &json,
+                format!("frames[{i}]"),
+                format!(
+                    "the object covers {:.2}% of {} ({}×{} px{}); there is nothing to reconstruct \
+                     (at least {MIN_OBJECT_PIXELS} px and {}% are needed)",
+                    100.0 * area,
+                    source.display(),
+                    img.width,
+                    img.height,
+                    if estimated { ", mask estimated against the background colour" } else { "" },
+                    100.0 * MIN_OBJECT_FRACTION
+                ),
+            )
+            .into());
+        }
+        images.push((img, camera));
+        opts.progress.report("reading frames", i + 1, cap.frames.len());
+    }
+    let t_read = start.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let views: Vec<View> = images
+        .iter()
+        .zip(&cap.frames)
+        .map(|((img, camera), f)| {
+            let p = prepare_view(img, camera, cap.background, cfg.image_size);
+            View { rgb: p.rgb, camera: p.camera, state: f.state }
+        })
+        .collect();
+    let t_pre = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let parts = match opts.parts {
+        PartCount::Fixed(n) => n,
+        PartCount::FromCapture if cap.part_count.is_some() => cap.part_count.unwrap_or(1),
+        _ => {
+            let all = weights.model.forward(&views, cfg.slots)?;
+            let e: Vec<f32> = all.articulation.existence.into_data().iter::<f32>().collect();
+            1 + e.iter().skip(1).filter(|&&z| z > 0.0).count()
+        }
+    };
+    if parts == 0 || parts > cfg.slots {
+        return Err(ReconError::Input(format!(
+            "--parts {parts}: the model has {} part slots (1..={})",
+            cfg.slots, cfg.slots
+        )));
+    }
+    let out = weights.model.forward(&views, parts)?;
+    let t_fwd = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let mut object = object_from_output(&out.articulation, cfg, cap.state_count);
+    let mut textured = Vec::with_capacity(parts);
+    let mut mesh_profile = Vec::with_capacity(parts);
+    for k in 0..parts {
+        let mut prof = PartMeshProfile::default();
+        // the part's field on the host: the same values as
+        // `weights.decoder.query`, several times cheaper per point
+        let field = HostField::new(
+            &weights.decoder,
+            &out.planes,
+            &out.articulation.center,
+            &out.articulation.size,
+            k,
+        );
+        let bbox = object.parts[k].bbox;
+        let (mut sdf_s, mut sdf_queries) = (0.0, 0usize);
+        let mut sdf = |pts: &[[f32; 3]]| -> Vec<f32> {
+            let t = Instant::now();
+            let v = field.sdf(pts);
+            sdf_s += t.elapsed().as_secs_f64();
+            sdf_queries += pts.len();
+            v
+        };
+        let mut cells = opts.mesh_res;
+        let t_extract = Instant::now();
+        let mut mesh = loop {
+            let mc = MarchingCubesOptions { cells, ..Default::default() };
+            let extraction = extract_mesh(&mut sdf, &bbox, &mc, &CleanOptions::default())?;
+            prof.extractions += 1;
+            if extraction.mesh.triangles.len() <= opts.max_triangles || cells <= 16 {
+                break extraction.mesh;
+            }
+            cells /= 2;
+        };
+        prof.extract_s = t_extract.elapsed().as_secs_f64();
+        prof.cells = cells;
+        (prof.sdf_s, prof.sdf_queries) = (sdf_s, sdf_queries);
+        if is_degenerate(&mesh) {
+            // Never write a flat or empty mesh (MuJoCo rejects them): the box.
+            mesh = box_mesh(&bbox);
+            prof.box_fallback = true;
+        }
+        let mut color = |pts: &[[f32; 3]]| field.rgb(pts);
+        let t = Instant::now();
+        colorize(&mut mesh, &mut color)?;
+        prof.color_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        textured.push(bake_texture(&mesh, opts.texture_size));
+        prof.bake_s = t.elapsed().as_secs_f64();
+        prof.triangles = mesh.triangles.len();
+        object.parts[k].mesh = Some(mesh);
+        mesh_profile.push(prof);
+        opts.progress.report("meshing parts", k + 1, parts);
+    }
+    let t_mesh = t0.elapsed().as_secs_f64();
+    let existence: Vec<f64> = out
+        .articulation
+        .existence
+        .clone()
+        .into_data()
+        .iter::<f32>()
+        .take(parts)
+        .map(|z| 1.0 / (1.0 + (-z as f64).exp()))
+        .collect();
+    Ok(Reconstruction {
+        object,
+        textured,
+        planes: out.planes,
+        center: out.articulation.center,
+        size: out.articulation.size,
+        timings: Timings {
+            read: t_read,
+            preprocess: t_pre,
+            forward: t_fwd,
+            mesh: t_mesh,
+            export: 0.0,
+            total: 0.0,
+        },
+        warnings,
+        mesh_profile,
+        existence,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::TensorData;
+
+    /// The articulation outputs of two parts (base, one revolute part) with the
+    /// given dynamics and, optionally, the upper-limit output.
+    fn output(dynamics: [f32; 2], limit: Option<f32>, device: &Device) -> Articulation {
+        let t2 = |v: Vec<f32>, cols: usize| {
+            let n = v.len() / cols;
+            Tensor::<2>::from_data(TensorData::new(v, [n, cols]), device)
+        };
+        Articulation {
+            center: t2(vec![0.0; 6], 3),
+            size: t2(vec![0.5; 6], 3),
+            motion_logits: t2(vec![0.0, 0.0, 0.0, 1.0], 2),
+            axis: t2(vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 3),
+            pivot: t2(vec![0.0; 6], 3),
+            dynamics: t2(vec![0.0, 0.0, dynamics[0], dynamics[1]], 2),
+            existence: Tensor::zeros([2], device),
+            limit: limit.map(|u| t2(vec![0.0, u], 1)),
+        }
+    }
+
+    #[test]
+    fn limits_cover_the_states_and_the_predicted_upper_limit() {
+        let device = Device::flex();
+        let cfg = ModelConfig::tiny();
+        let limits = |dynamics, limit| {
+            let obj = object_from_output(&output(dynamics, limit, &device), &cfg, 2);
+            obj.parts[1].joint.expect("revolute").limits
+        };
+        let tau = std::f64::consts::TAU;
+        // Without the limit output: the observed range (FORMATS.md).
+        let [lo, hi] = limits([0.05, 0.1], None);
+        assert!(lo == 0.0 && (hi - 0.1 * tau).abs() < 1e-6, "{lo} {hi}");
+        // With it: up to the predicted limit, 2π·U …
+        let [lo, hi] = limits([0.05, 0.1], Some(0.25));
+        assert!(lo == 0.0 && (hi - 0.25 * tau).abs() < 1e-6, "{lo} {hi}");
+        // … but never short of an observed state.
+        let [_, hi] = limits([0.05, 0.1], Some(0.02));
+        assert!((hi - 0.1 * tau).abs() < 1e-6, "{hi}");
+    }
+}
