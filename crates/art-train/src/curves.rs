@@ -2,7 +2,8 @@
 //! `loss.png` and `psnr.png` (raw per-step values and a running mean),
 //! redrawn from `metrics.jsonl` at every checkpoint.
 
-use crate::train::{StepMetrics, TrainError};
+use crate::error::TrainError;
+use crate::metrics::{read_jsonl, StepMetrics};
 use art_plot::{line_chart, smooth, Series};
 use std::path::Path;
 
@@ -12,8 +13,7 @@ const SMOOTHING: usize = 50;
 /// Reads `metrics.jsonl` (lines that do not parse, e.g. a line cut by a
 /// kill, are skipped).
 pub fn read_metrics(path: &Path) -> Result<Vec<StepMetrics>, TrainError> {
-    let text = std::fs::read_to_string(path).map_err(|e| art_core::Error::io(path, e))?;
-    Ok(text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+    read_jsonl(path)
 }
 
 fn series(name: &str, m: &[StepMetrics], f: impl Fn(&StepMetrics) -> f32) -> Series {
@@ -31,10 +31,6 @@ fn smoothed(s: &Series) -> Series {
 /// `RUN/psnr.png` (per-part PSNR of the training rays) from `RUN/metrics.jsonl`.
 pub fn write_curves(run: &Path) -> Result<(), TrainError> {
     let m = read_metrics(&run.join("metrics.jsonl"))?;
-    let plot_err = |p: &Path, e: art_plot::PlotError| TrainError::Checkpoint {
-        path: p.to_path_buf(),
-        message: e.to_string(),
-    };
     let total = series("loss", &m, |s| s.loss);
     let render = series("rgb + mask", &m, |s| s.rgb + s.mask);
     let bbox = series("box", &m, |s| s.bbox);
@@ -47,8 +43,7 @@ pub fn write_curves(run: &Path) -> Result<(), TrainError> {
         "loss",
         &[total.clone(), smoothed(&total), smoothed(&render), smoothed(&bbox), smoothed(&motion)],
         true,
-    )
-    .map_err(|e| plot_err(&loss_png, e))?;
+    )?;
     let psnr = series("per-part PSNR (dB)", &m, |s| s.psnr);
     let psnr_png = run.join("psnr.png");
     line_chart(
@@ -58,7 +53,6 @@ pub fn write_curves(run: &Path) -> Result<(), TrainError> {
         "dB",
         &[psnr.clone(), smoothed(&psnr)],
         false,
-    )
-    .map_err(|e| plot_err(&psnr_png, e))?;
+    )?;
     Ok(())
 }

@@ -5,6 +5,7 @@
 //! (slot k ↔ part k by the part order rule; prismatic pivot target = box
 //! centre; dynamics as the network's normalised S).
 
+use crate::error::TrainError;
 use art_core::camera::Camera;
 use art_core::formats::capture::Capture;
 use art_core::formats::parts_json::read_parts_json;
@@ -262,6 +263,27 @@ pub fn sample_dirs(dataset: &Path) -> Result<Vec<PathBuf>, Error> {
         .collect();
     dirs.sort();
     Ok(dirs)
+}
+
+/// [`sample_dirs`] of a dataset to train on: an error when there is none.
+pub fn training_sample_dirs(dataset: &Path) -> Result<Vec<PathBuf>, TrainError> {
+    let dirs = sample_dirs(dataset)?;
+    if dirs.is_empty() {
+        return Err(TrainError::NoSamples { data: dataset.to_path_buf() });
+    }
+    Ok(dirs)
+}
+
+/// The ground-truth joint kind of each part: the renderer poses part `k`
+/// with the predicted axis and motion but the true type (teacher forcing,
+/// as the losses compare against the true motion).
+pub(crate) fn joint_kinds(sample: &TrainSample) -> Vec<Option<JointKind>> {
+    sample
+        .targets
+        .motion
+        .iter()
+        .map(|m| m.map(|c| if c == 1 { JointKind::Revolute } else { JointKind::Prismatic }))
+        .collect()
 }
 
 #[cfg(test)]

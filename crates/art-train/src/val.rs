@@ -3,8 +3,10 @@
 //! input image and the composite render, then for each part its
 //! ground-truth image and its render (all on the sample's background).
 
-use crate::data::TrainSample;
-use crate::train::{joint_kinds, TrainConfig, TrainError, Trainable};
+use crate::config::TrainConfig;
+use crate::data::{joint_kinds, TrainSample};
+use crate::error::TrainError;
+use crate::trainable::Trainable;
 use art_core::formats::capture::Capture;
 use art_render::{render, Parts, Rays, Sampling};
 use burn::module::Module;
@@ -107,8 +109,7 @@ pub fn write_validation_grid(
             }
         }
     }
-    let grid = art_plot::label_grid(&grid, (tile_w as u32, tile_h as u32), 0, &labels, path)
-        .map_err(|e| art_core::Error::Invalid(e.to_string()))?;
+    let grid = art_plot::label_grid(&grid, (tile_w as u32, tile_h as u32), 0, &labels, path)?;
     let mut png = Vec::new();
     grid.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .map_err(|source| art_core::Error::Image { path: path.to_path_buf(), source })?;

@@ -1,0 +1,279 @@
+//! How a run is configured and scheduled (paper Sec. 3.4): the stage, the
+//! [`TrainConfig`] saved in `RUN/train.json`, the learning-rate schedule
+//! (linear warm-up, then cosine decay: [`WarmupCosine`], shared with the
+//! refit), the `1/β` annealing, and the AdamW optimiser of training and of
+//! the refit ([`adamw`]).
+
+use crate::losses::LossWeights;
+use art_model::ModelConfig;
+use art_render::{FieldConfig, RenderOptions};
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamWConfig, ModuleOptimizer};
+use serde::{Deserialize, Serialize};
+
+fn default_lpips_crop() -> usize {
+    32
+}
+
+/// Which stage of the paper's schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage {
+    /// Static multi-part objects: rendering losses and box MSE only.
+    Pretrain,
+    /// Articulated objects: every loss.
+    Articulated,
+}
+
+/// Everything a run is configured by (saved in `RUN/train.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub model: ModelConfig,
+    pub field: FieldConfig,
+    pub stage: Stage,
+    pub steps: usize,
+    /// Objects per step (their losses are averaged).
+    pub batch: usize,
+    /// Random rays per state and object for the rendering losses.
+    pub rays_per_state: usize,
+    /// Share of each state's random rays drawn among the pixels that some
+    /// part covers (the rest: among all pixels); 0 in configurations
+    /// written before it existed (all rays uniform over the views).
+    #[serde(default)]
+    pub foreground_rays: f64,
+    /// Uniform samples (strata) per part along each ray.
+    pub samples_per_part: usize,
+    /// Importance samples per part along each ray, beyond the paper
+    /// (`RenderOptions::importance_samples`); 0 in configurations written
+    /// before they existed.
+    #[serde(default)]
+    pub importance_samples: usize,
+    /// Peak learning rate.
+    pub lr: f64,
+    /// Linear warm-up steps, then cosine decay to `lr · min_lr_fraction`.
+    pub warmup: usize,
+    pub min_lr_fraction: f64,
+    pub weight_decay: f32,
+    /// Gradient-norm clipping.
+    pub clip_norm: f32,
+    /// `1/β` goes linearly from `inv_beta_start` to `inv_beta_end`.
+    pub inv_beta_start: f64,
+    pub inv_beta_end: f64,
+    /// Fraction of the run supervised at half resolution (resolution
+    /// annealing, the paper's 128 → 256 scaled to the preset).
+    pub low_res_fraction: f64,
+    /// Probability that a step runs all slots and trains the existence logit.
+    pub all_slots_probability: f64,
+    pub weights: LossWeights,
+    pub seed: u64,
+    /// Checkpoint every this many steps (and at the end).
+    pub checkpoint_every: usize,
+    /// Side of the square crop (pixels of the supervision images, at least
+    /// LPIPS' 31) for the LPIPS loss.
+    #[serde(default = "default_lpips_crop")]
+    pub lpips_crop: usize,
+    /// Write a validation grid every this many steps (0: never).
+    #[serde(default)]
+    pub val_every: usize,
+    /// Detach the renders from the graph (a control for tests: nothing
+    /// learns from the rendering losses then). Off in real runs, and then
+    /// not written to train.json.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub cut_render_gradients: bool,
+}
+
+impl TrainConfig {
+    /// Defaults for a preset and stage.
+    pub fn new(model: ModelConfig, stage: Stage, steps: usize) -> Self {
+        let field = FieldConfig::from_model(&model);
+        TrainConfig {
+            model,
+            field,
+            stage,
+            steps,
+            batch: 2,
+            rays_per_state: 512,
+            foreground_rays: 0.8,
+            samples_per_part: 32,
+            importance_samples: 32,
+            lr: 4e-4,
+            warmup: (steps / 20).clamp(1, 500),
+            min_lr_fraction: 0.05,
+            weight_decay: 0.05,
+            clip_norm: 1.0,
+            inv_beta_start: 20.0,
+            inv_beta_end: 200.0,
+            low_res_fraction: 0.3,
+            all_slots_probability: 0.2,
+            weights: LossWeights::default(),
+            seed: 0,
+            checkpoint_every: 100,
+            val_every: 0,
+            lpips_crop: default_lpips_crop(),
+            cut_render_gradients: false,
+        }
+    }
+
+    /// The run's learning-rate schedule: `warmup` steps of linear warm-up
+    /// to `lr`, then a cosine decay to `lr · min_lr_fraction` at `steps`.
+    pub fn lr_schedule(&self) -> WarmupCosine {
+        WarmupCosine {
+            peak: self.lr,
+            floor: self.min_lr_fraction,
+            warmup: self.warmup,
+            steps: self.steps,
+            form: CosineForm::Interpolate,
+        }
+    }
+
+    /// Learning rate at `step` (0-based): warm-up then cosine.
+    pub fn lr_at(&self, step: usize) -> f64 {
+        self.lr_schedule().at(step)
+    }
+
+    /// How the run renders at `step` (its samples and `β`) on `background`.
+    pub fn render_options(
+        &self,
+        step: usize,
+        background: [f32; 3],
+        sampling: art_render::Sampling,
+    ) -> RenderOptions {
+        RenderOptions {
+            samples_per_part: self.samples_per_part,
+            importance_samples: self.importance_samples,
+            beta: self.beta_at(step),
+            background,
+            sampling,
+            ..Default::default()
+        }
+    }
+
+    /// `β` at `step`: `1/β` linear from start to end over the run.
+    pub fn beta_at(&self, step: usize) -> f64 {
+        let p = step as f64 / self.steps.max(1) as f64;
+        1.0 / (self.inv_beta_start + (self.inv_beta_end - self.inv_beta_start) * p.min(1.0))
+    }
+}
+
+/// How a cosine decay is written. Both go from `peak` to `peak · floor`;
+/// as floating-point expressions they differ in the last bit of about a
+/// third of the values, and each keeps the values that its runs were made
+/// (and their tests pinned) with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CosineForm {
+    /// `min + (peak − min) · ½(1 + cos πp)` with `min = peak · floor`
+    /// (training, [`TrainConfig::lr_at`]).
+    Interpolate,
+    /// `peak · (floor + (1 − floor) · ½(1 + cos πp))` (the refit).
+    Scale,
+}
+
+/// A learning-rate schedule: linear warm-up over the first `warmup` steps
+/// (step `s` < `warmup` gets `peak · (s + 1)/warmup`), then a cosine decay
+/// over the remaining `steps − warmup` steps from `peak` to `peak · floor`,
+/// which it stays at past `steps`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WarmupCosine {
+    pub peak: f64,
+    /// The share of `peak` the cosine ends at.
+    pub floor: f64,
+    pub warmup: usize,
+    pub steps: usize,
+    pub form: CosineForm,
+}
+
+impl WarmupCosine {
+    /// The learning rate at `step` (0-based).
+    pub fn at(&self, step: usize) -> f64 {
+        if step < self.warmup {
+            return self.peak * (step + 1) as f64 / self.warmup as f64;
+        }
+        let span = (self.steps.saturating_sub(self.warmup)).max(1) as f64;
+        let p = ((step - self.warmup) as f64 / span).min(1.0);
+        let cos = (std::f64::consts::PI * p).cos();
+        // The operations in the order each form has always had (see
+        // `CosineForm`): regrouping them changes last bits.
+        match self.form {
+            CosineForm::Interpolate => {
+                let min = self.peak * self.floor;
+                min + (self.peak - min) * 0.5 * (1.0 + cos)
+            }
+            CosineForm::Scale => self.peak * (self.floor + (1.0 - self.floor) * 0.5 * (1.0 + cos)),
+        }
+    }
+}
+
+/// The optimiser of training and of the refit (paper Sec. 3.4): AdamW with
+/// (β1, β2) = (0.9, 0.95), weight decay `weight_decay`, and the gradients
+/// clipped to norm `clip_norm`.
+pub fn adamw(weight_decay: f32, clip_norm: f32) -> ModuleOptimizer {
+    AdamWConfig::new()
+        .with_beta_1(0.9)
+        .with_beta_2(0.95)
+        .with_weight_decay(weight_decay)
+        .with_grad_clipping(Some(GradientClippingConfig::Norm(clip_norm)))
+        .init()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `TrainConfig::lr_at` as it was written before the shared schedule.
+    fn training_lr(cfg: &TrainConfig, step: usize) -> f64 {
+        if step < cfg.warmup {
+            return cfg.lr * (step + 1) as f64 / cfg.warmup as f64;
+        }
+        let span = (cfg.steps.saturating_sub(cfg.warmup)).max(1) as f64;
+        let p = ((step - cfg.warmup) as f64 / span).min(1.0);
+        let min = cfg.lr * cfg.min_lr_fraction;
+        min + (cfg.lr - min) * 0.5 * (1.0 + (std::f64::consts::PI * p).cos())
+    }
+
+    /// The refit's learning rate as it was written inline before.
+    fn refit_lr(lr: f64, step: usize, total_steps: usize) -> f64 {
+        let progress_frac = (step as f64 / total_steps as f64).min(1.0);
+        lr * (0.05 + 0.95 * 0.5 * (1.0 + (std::f64::consts::PI * progress_frac).cos()))
+    }
+
+    #[test]
+    fn the_training_schedule_keeps_its_values_bit_for_bit() {
+        for (steps, warmup, lr) in [(1, 1, 4e-4), (40, 2, 4e-4), (1000, 50, 3e-4), (7, 0, 1e-3)] {
+            let cfg = TrainConfig {
+                warmup,
+                lr,
+                ..TrainConfig::new(ModelConfig::tiny(), Stage::Pretrain, steps)
+            };
+            for step in 0..steps + 5 {
+                assert_eq!(cfg.lr_at(step).to_bits(), training_lr(&cfg, step).to_bits(), "{step}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_refit_schedule_keeps_its_values_bit_for_bit() {
+        for (total, lr) in [(1, 1e-3), (60, 1e-3), (1234, 3e-4), (977, 0.0123)] {
+            let s = WarmupCosine {
+                peak: lr,
+                floor: 0.05,
+                warmup: 0,
+                steps: total,
+                form: CosineForm::Scale,
+            };
+            for step in 0..total + 3 {
+                assert_eq!(s.at(step).to_bits(), refit_lr(lr, step, total).to_bits(), "{step}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_two_forms_are_the_same_schedule() {
+        let f = |form| WarmupCosine { peak: 1e-3, floor: 0.05, warmup: 10, steps: 100, form };
+        for step in 0..110 {
+            let (a, b) = (f(CosineForm::Interpolate).at(step), f(CosineForm::Scale).at(step));
+            assert!((a - b).abs() <= 1e-15, "{step}: {a} vs {b}");
+        }
+        assert!((f(CosineForm::Interpolate).at(0) - 1e-4).abs() < 1e-18);
+        assert!((f(CosineForm::Scale).at(200) - 5e-5).abs() < 1e-18);
+    }
+}

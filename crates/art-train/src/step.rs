@@ -1,0 +1,320 @@
+//! One optimisation step's losses for one object (paper Sec. 3.4): random
+//! rays of every state (a share drawn on the object) rendered per part
+//! against the per-part images, an LPIPS crop, the eikonal term, the
+//! articulation and existence losses, and the step's metrics.
+
+use crate::config::{Stage, TrainConfig};
+use crate::data::{joint_kinds, SupervisionView, TrainSample};
+use crate::error::TrainError;
+use crate::losses::{articulation_losses, existence_loss};
+use crate::metrics::{articulation_error, StepMetrics, StepSplit};
+use crate::trainable::Trainable;
+use art_render::{render, Parts, Rays, RenderOptions};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// Points per part and step of the eikonal term, uniform in the box.
+const EIKONAL_POINTS: usize = 256;
+
+/// Central-difference step of the eikonal term's gradient (object units):
+/// about a third of a texel of a 32² plane over a unit box.
+const EIKONAL_STEP: f64 = 0.01;
+
+/// Rays and per-part targets of one state of one object.
+struct RayBatch {
+    rays: Vec<art_core::Ray>,
+    /// `[P][N]` RGB on the background and alpha.
+    rgb: Vec<Vec<[f32; 3]>>,
+    alpha: Vec<Vec<f32>>,
+}
+
+/// Random rays of state `t`: `n` (view, pixel) picks among the state's
+/// supervision views at `1/factor` resolution; targets are the per-part
+/// images box-filtered over each `factor × factor` block. A share
+/// `foreground` of the picks (rounded) is drawn among the blocks that some
+/// part covers, the rest among all blocks: the rendering losses then see
+/// the object, not mostly the background (beyond the paper, which does not
+/// say how its rays are drawn).
+fn pick_rays(
+    sample: &TrainSample,
+    t: usize,
+    n: usize,
+    factor: usize,
+    foreground: f64,
+    rng: &mut ChaCha8Rng,
+) -> Option<RayBatch> {
+    let views: Vec<&SupervisionView> = sample.supervision.iter().filter(|v| v.state == t).collect();
+    if views.is_empty() {
+        return None;
+    }
+    let p = sample.parts;
+    let bg = sample.background;
+    // (view, block x, block y) of every block with any part in it
+    let covered: Vec<(usize, usize, usize)> = if foreground > 0.0 {
+        let mut list = vec![];
+        for (vi, v) in views.iter().enumerate() {
+            let (bw, bh) = ((v.width / factor).max(1), (v.height / factor).max(1));
+            for by in 0..bh {
+                for bx in 0..bw {
+                    let any = (0..factor * factor).any(|d| {
+                        let (x, y) = (bx * factor + d % factor, by * factor + d / factor);
+                        x < v.width
+                            && y < v.height
+                            && v.parts.iter().any(|part| part[y * v.width + x][3] > 0.0)
+                    });
+                    if any {
+                        list.push((vi, bx, by));
+                    }
+                }
+            }
+        }
+        list
+    } else {
+        vec![]
+    };
+    let n_fg = if covered.is_empty() {
+        0
+    } else {
+        (foreground.clamp(0.0, 1.0) * n as f64).round() as usize
+    };
+    let mut out = RayBatch {
+        rays: Vec::with_capacity(n),
+        rgb: vec![Vec::with_capacity(n); p],
+        alpha: vec![Vec::with_capacity(n); p],
+    };
+    for i in 0..n {
+        let (v, bx, by) = if i < n_fg {
+            let (vi, bx, by) = covered[rng.random_range(0..covered.len())];
+            (views[vi], bx, by)
+        } else {
+            let v = views[rng.random_range(0..views.len())];
+            let (bw, bh) = ((v.width / factor).max(1), (v.height / factor).max(1));
+            (v, rng.random_range(0..bw), rng.random_range(0..bh))
+        };
+        let (px, py) = ((bx as f64 + 0.5) * factor as f64, (by as f64 + 0.5) * factor as f64);
+        out.rays.push(v.camera.ray_through(px, py));
+        for k in 0..p {
+            let (mut c, mut a) = ([0.0f32; 3], 0.0f32);
+            let mut count = 0.0f32;
+            for dy in 0..factor {
+                for dx in 0..factor {
+                    let (x, y) = (bx * factor + dx, by * factor + dy);
+                    if x < v.width && y < v.height {
+                        let texel = v.parts[k][y * v.width + x];
+                        for ch in 0..3 {
+                            c[ch] += texel[ch] * texel[3] + bg[ch] * (1.0 - texel[3]);
+                        }
+                        a += texel[3];
+                        count += 1.0;
+                    }
+                }
+            }
+            out.rgb[k].push(c.map(|x| x / count.max(1.0)));
+            out.alpha[k].push(a / count.max(1.0));
+        }
+    }
+    Some(out)
+}
+
+/// A square `c × c` crop of one supervision view of state `t`, around a
+/// random foreground pixel (clamped inside the image): its rays and, per
+/// part, the target RGB on the background, `[P][c·c]` row-major.
+struct Crop {
+    rays: Vec<art_core::Ray>,
+    rgb: Vec<Vec<[f32; 3]>>,
+}
+
+fn pick_crop(sample: &TrainSample, t: usize, c: usize, rng: &mut ChaCha8Rng) -> Option<Crop> {
+    let views: Vec<&SupervisionView> = sample.supervision.iter().filter(|v| v.state == t).collect();
+    if views.is_empty() {
+        return None;
+    }
+    let v = views[rng.random_range(0..views.len())];
+    if v.width < c || v.height < c {
+        return None;
+    }
+    let foreground: Vec<usize> =
+        (0..v.width * v.height).filter(|&i| v.parts.iter().any(|p| p[i][3] > 0.5)).collect();
+    let centre = if foreground.is_empty() {
+        rng.random_range(0..v.width * v.height)
+    } else {
+        foreground[rng.random_range(0..foreground.len())]
+    };
+    let x0 = (centre % v.width).saturating_sub(c / 2).min(v.width - c);
+    let y0 = (centre / v.width).saturating_sub(c / 2).min(v.height - c);
+    let bg = sample.background;
+    let mut crop = Crop {
+        rays: Vec::with_capacity(c * c),
+        rgb: vec![Vec::with_capacity(c * c); sample.parts],
+    };
+    for y in y0..y0 + c {
+        for x in x0..x0 + c {
+            crop.rays.push(v.camera.ray_through(x as f64 + 0.5, y as f64 + 0.5));
+            for (k, part) in v.parts.iter().enumerate() {
+                let px = part[y * v.width + x];
+                crop.rgb[k].push(std::array::from_fn(|ch| px[ch] * px[3] + bg[ch] * (1.0 - px[3])));
+            }
+        }
+    }
+    Some(crop)
+}
+
+/// The LPIPS loss (paper Sec. 3.4, "Training objectives") of one crop: every
+/// part rendered alone over the crop against its per-part image, LPIPS
+/// averaged over the parts.
+#[allow(clippy::too_many_arguments)]
+fn lpips_crop_loss(
+    lpips: &art_lpips::Lpips,
+    net: &Trainable,
+    out: &art_model::ModelOutput,
+    sample: &TrainSample,
+    cfg: &TrainConfig,
+    options: &RenderOptions,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> Result<Option<Tensor<1>>, TrainError> {
+    let c = cfg.lpips_crop.max(art_lpips::MIN_SIZE);
+    let t = rng.random_range(0..net.model.config.states);
+    let Some(crop) = pick_crop(sample, t, c, rng) else { return Ok(None) };
+    let p = sample.parts;
+    let parts = Parts::from_model_output(out, t, joint_kinds(sample))?;
+    let r = render(&net.decoder, &parts, &Rays::from_core(&crop.rays, device), options)?;
+    let mut rgb = r.parts.rgb.reshape([p, c, c, 3]).permute([0, 3, 1, 2]);
+    if cfg.cut_render_gradients {
+        rgb = rgb.detach();
+    }
+    let target: Vec<f32> = crop.rgb.iter().flatten().flatten().copied().collect();
+    let target =
+        Tensor::<4>::from_data(TensorData::new(target, [p, c, c, 3]), device).permute([0, 3, 1, 2]);
+    Ok(Some(lpips.forward(rgb, target).mean().reshape([1])))
+}
+
+/// One optimisation step's losses for one object (a scalar tensor) and its
+/// metrics.
+pub(crate) fn object_losses(
+    net: &Trainable,
+    lpips: Option<&art_lpips::Lpips>,
+    sample: &TrainSample,
+    cfg: &TrainConfig,
+    step: usize,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> Result<(Tensor<1>, StepMetrics), TrainError> {
+    let mcfg = &net.model.config;
+    let articulated = cfg.stage == Stage::Articulated;
+    let p = sample.parts;
+    let all_slots = articulated && p < mcfg.slots && rng.random_bool(cfg.all_slots_probability);
+    let run_slots = if all_slots { mcfg.slots } else { p };
+    let mut split = StepSplit::default();
+    let clock = std::time::Instant::now();
+    let full = net.model.forward(&sample.views, run_slots)?;
+    sync(device)?;
+    split.transformer = clock.elapsed().as_secs_f64();
+    let clock = std::time::Instant::now();
+    let out = if all_slots {
+        art_model::ModelOutput {
+            planes: full.planes.clone().narrow(0, 0, p),
+            articulation: full.articulation.first(p),
+        }
+    } else {
+        full.clone()
+    };
+    let w = &cfg.weights;
+    let zero = || Tensor::<1>::zeros([1], device);
+    // Rendering losses, per part, on random rays of every state.
+    let factor = if (step as f64) < cfg.low_res_fraction * cfg.steps as f64 { 2 } else { 1 };
+    let kinds = joint_kinds(sample);
+    let sampling = art_render::Sampling::Stratified { seed: rng.random() };
+    let options = cfg.render_options(step, sample.background, sampling);
+    let (mut rgb_loss, mut mask_loss) = (zero(), zero());
+    let mut states = 0usize;
+    for t in 0..mcfg.states {
+        let Some(batch) =
+            pick_rays(sample, t, cfg.rays_per_state, factor, cfg.foreground_rays, rng)
+        else {
+            continue;
+        };
+        let n = batch.rays.len();
+        let parts = Parts::from_model_output(&out, t, kinds.clone())?;
+        let r = render(&net.decoder, &parts, &Rays::from_core(&batch.rays, device), &options)?;
+        let (mut rgb, mut opacity) = (r.parts.rgb, r.parts.opacity);
+        if cfg.cut_render_gradients {
+            rgb = rgb.detach();
+            opacity = opacity.detach();
+        }
+        let target_rgb: Vec<f32> = batch.rgb.iter().flatten().flatten().copied().collect();
+        let target_a: Vec<f32> = batch.alpha.iter().flatten().copied().collect();
+        let target_rgb = Tensor::<3>::from_data(TensorData::new(target_rgb, [p, n, 3]), device);
+        let target_a = Tensor::<2>::from_data(TensorData::new(target_a, [p, n]), device);
+        rgb_loss = rgb_loss + (rgb - target_rgb).powf_scalar(2.0).mean().reshape([1]);
+        mask_loss = mask_loss + (opacity - target_a).powf_scalar(2.0).mean().reshape([1]);
+        states += 1;
+    }
+    if states > 0 {
+        rgb_loss = rgb_loss / states as f64;
+        mask_loss = mask_loss / states as f64;
+    }
+    let lpips_loss = match lpips {
+        Some(l) if w.lpips > 0.0 => {
+            lpips_crop_loss(l, net, &out, sample, cfg, &options, rng, device)?.unwrap_or_else(zero)
+        }
+        _ => zero(),
+    };
+    let eikonal = if w.eikonal > 0.0 {
+        crate::losses::eikonal_loss(
+            &net.decoder,
+            out.planes.clone(),
+            out.articulation.center.clone(),
+            out.articulation.size.clone(),
+            EIKONAL_POINTS,
+            EIKONAL_STEP,
+            rng,
+        )
+    } else {
+        zero()
+    };
+    sync(device)?;
+    split.render = clock.elapsed().as_secs_f64();
+    let clock = std::time::Instant::now();
+    let a = articulation_losses(&out.articulation, &sample.targets, articulated, device);
+    let existence = if all_slots {
+        existence_loss(full.articulation.existence.clone(), p, device)
+    } else {
+        zero()
+    };
+    let total = rgb_loss.clone() * w.rgb
+        + mask_loss.clone() * w.mask
+        + lpips_loss.clone() * w.lpips
+        + a.weighted(w)
+        + existence.clone() * w.existence
+        + eikonal.clone() * w.eikonal;
+    let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
+    let rgb_mse = scalar(&rgb_loss);
+    let metrics = StepMetrics {
+        step,
+        loss: scalar(&total),
+        rgb: rgb_mse,
+        mask: scalar(&mask_loss),
+        motion: scalar(&a.motion),
+        bbox: scalar(&a.bbox),
+        giou: scalar(&a.giou),
+        axis: scalar(&a.axis),
+        pivot: scalar(&a.pivot),
+        dynamics: scalar(&a.dynamics),
+        existence: scalar(&existence),
+        limit: scalar(&a.limit),
+        eikonal: scalar(&eikonal),
+        lpips: scalar(&lpips_loss),
+        psnr: -10.0 * rgb_mse.max(1e-10).log10(),
+        articulation_error: articulation_error(&out, sample),
+        ..Default::default()
+    };
+    split.losses = clock.elapsed().as_secs_f64();
+    Ok((total, StepMetrics { split, ..metrics }))
+}
+
+/// Waits for the device's queued work (for the step's time split).
+pub(crate) fn sync(device: &Device) -> Result<(), TrainError> {
+    device.sync().map_err(|e| TrainError::Invalid(format!("device sync: {e:?}")))
+}
