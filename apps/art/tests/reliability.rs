@@ -172,6 +172,17 @@ fn invalid_meshes_are_errors_that_name_the_file_and_line_and_never_score() {
     assert!(err.contains("is a folder"), "{err}");
     let left: Vec<String> = names(d).into_iter().filter(|n| n.starts_with('.')).collect();
     assert!(left.is_empty(), "{left:?}");
+
+    // --json onto an input (the sample's transforms.json) is refused before
+    // any work and leaves it as it was; a metrics file is replaced.
+    let transforms = c.join("transforms.json");
+    let before = std::fs::read(&transforms).expect("read");
+    let ts = transforms.to_str().expect("utf-8");
+    let err = fails(d, &["eval", &format!("{cs}/gt"), cs, "--json", ts]);
+    assert!(err.contains("not a metrics file") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(&transforms).expect("read"), before);
+    ok(d, &["eval", &format!("{cs}/gt"), cs, "--json", "m.json"]);
+    ok(d, &["eval", &format!("{cs}/gt"), cs, "--json", "m.json"]);
 }
 
 /// The bundled weights folder.
