@@ -67,9 +67,14 @@
 
 use crate::clean::{clean_mesh, CleanOptions, CleanReport};
 use crate::lattice::{Lattice, PENDING};
-use crate::table::{case_table, EDGE_CORNERS};
 use crate::{MeshError, DEFAULT_BATCH_SIZE};
 use art_core::{Aabb, TriMesh, Vec3};
+
+mod blocks;
+mod polygonize;
+
+use blocks::{level_steps, BitSet, Level};
+use polygonize::polygonize;
 
 /// A scalar field queried in batches: values at the given points, negative
 /// inside. Must return one value per point.
@@ -77,9 +82,6 @@ pub type ScalarField<'a> = dyn FnMut(&[[f32; 3]]) -> Vec<f32> + 'a;
 
 /// The most cells along one axis.
 pub const MAX_CELLS: usize = 1024;
-
-/// Crossings stay this fraction of an edge away from its ends.
-const T_EPS: f64 = 1e-3;
 
 /// Settings of [`marching_cubes`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -248,137 +250,6 @@ impl Evaluator<'_, '_> {
         }
         Ok(())
     }
-}
-
-/// A set of cell indices.
-#[derive(Debug, Clone)]
-struct BitSet(Vec<u64>);
-
-impl BitSet {
-    fn new(n: usize) -> Self {
-        BitSet(vec![0; n.div_ceil(64)])
-    }
-
-    fn get(&self, i: usize) -> bool {
-        (self.0[i / 64] >> (i % 64)) & 1 == 1
-    }
-
-    /// Sets bit `i`; whether it was clear.
-    fn insert(&mut self, i: usize) -> bool {
-        let (w, b) = (i / 64, 1u64 << (i % 64));
-        let was_clear = self.0[w] & b == 0;
-        self.0[w] |= b;
-        was_clear
-    }
-
-    fn len(&self) -> usize {
-        self.0.iter().map(|w| w.count_ones() as usize).sum()
-    }
-
-    /// The members in increasing order.
-    fn iter(&self) -> impl Iterator<Item = usize> + '_ {
-        self.0.iter().enumerate().flat_map(|(wi, &w)| {
-            let mut w = w;
-            std::iter::from_fn(move || {
-                (w != 0).then(|| {
-                    let b = w.trailing_zeros() as usize;
-                    w &= w - 1;
-                    wi * 64 + b
-                })
-            })
-        })
-    }
-}
-
-/// The cells of one level: blocks of `step³` fine cells (clipped at the
-/// lattice's end).
-#[derive(Debug, Clone, Copy)]
-struct Level {
-    step: usize,
-    n: [usize; 3],
-    nc: [usize; 3],
-}
-
-impl Level {
-    fn new(step: usize, n: [usize; 3]) -> Self {
-        Level { step, n, nc: n.map(|x| x.div_ceil(step)) }
-    }
-
-    fn index(&self, c: [usize; 3]) -> usize {
-        c[0] + self.nc[0] * (c[1] + self.nc[1] * c[2])
-    }
-
-    fn cell(&self, idx: usize) -> [usize; 3] {
-        [idx % self.nc[0], (idx / self.nc[0]) % self.nc[1], idx / (self.nc[0] * self.nc[1])]
-    }
-
-    /// First and last fine lattice index of cell coordinate `c` along `axis`.
-    fn range(&self, c: usize, axis: usize) -> (usize, usize) {
-        ((c * self.step).min(self.n[axis]), ((c + 1) * self.step).min(self.n[axis]))
-    }
-
-    fn ranges(&self, c: [usize; 3]) -> [(usize, usize); 3] {
-        [0, 1, 2].map(|a| self.range(c[a], a))
-    }
-
-    /// The fine lattice indices of the 8 corners of cell `c`.
-    fn corners(&self, c: [usize; 3]) -> [[usize; 3]; 8] {
-        let r = self.ranges(c);
-        std::array::from_fn(|corner| {
-            std::array::from_fn(|a| if (corner >> a) & 1 == 1 { r[a].1 } else { r[a].0 })
-        })
-    }
-
-    fn len(&self) -> usize {
-        self.nc.iter().product()
-    }
-
-    /// In-range neighbours: the 6 across faces, or all 26.
-    fn neighbours(&self, c: [usize; 3], all: bool) -> impl Iterator<Item = [usize; 3]> + '_ {
-        let offsets: &[[usize; 3]] = if all { &ALL_NEIGHBOURS } else { &FACE_NEIGHBOURS };
-        offsets.iter().filter_map(move |off| {
-            let mut nb = [0usize; 3];
-            for a in 0..3 {
-                // Offsets are stored plus one.
-                let v = (c[a] + off[a]).checked_sub(1)?;
-                if v >= self.nc[a] {
-                    return None;
-                }
-                nb[a] = v;
-            }
-            Some(nb)
-        })
-    }
-}
-
-/// Neighbour offsets plus one (so unsigned): across faces, and all 26.
-const FACE_NEIGHBOURS: [[usize; 3]; 6] =
-    [[0, 1, 1], [2, 1, 1], [1, 0, 1], [1, 2, 1], [1, 1, 0], [1, 1, 2]];
-const ALL_NEIGHBOURS: [[usize; 3]; 26] = all_neighbours();
-
-const fn all_neighbours() -> [[usize; 3]; 26] {
-    let mut out = [[0; 3]; 26];
-    let (mut d, mut n) = (0, 0);
-    while d < 27 {
-        if d != 13 {
-            out[n] = [d % 3, (d / 3) % 3, d / 9];
-            n += 1;
-        }
-        d += 1;
-    }
-    out
-}
-
-/// The steps of the refinement levels: `coarse_step`, halved while even
-/// and above [`FINEST_BLOCK`].
-fn level_steps(coarse_step: usize) -> Vec<usize> {
-    let mut steps = vec![coarse_step];
-    let mut s = coarse_step;
-    while s > FINEST_BLOCK && s & 1 == 0 {
-        s /= 2;
-        steps.push(s);
-    }
-    steps
 }
 
 /// Fine cells per side of the blocks marching cubes finally works on.
@@ -557,118 +428,6 @@ fn shared_face_uniform(level: &Level, lattice: &Lattice, c: [usize; 3], nb: [usi
     true
 }
 
-/// Vertex ids of lattice edges for the current slab of cells, keyed by
-/// `(plane << 32) | vertex`, so that no reset is needed between slabs.
-struct EdgeCache {
-    width: usize,
-    /// x- and y-edges in the planes `z = k` and `k + 1`, by parity of z.
-    x: [Vec<u64>; 2],
-    y: [Vec<u64>; 2],
-    /// z-edges between the planes.
-    z: Vec<u64>,
-}
-
-impl EdgeCache {
-    fn vertex(
-        &mut self,
-        grid: &Grid,
-        positions: &mut Vec<[f32; 3]>,
-        cell: [usize; 3],
-        edge: u8,
-        values: &[f32; 8],
-    ) -> u32 {
-        let [c0, c1] = EDGE_CORNERS[edge as usize];
-        let axis = (edge / 4) as usize;
-        let p = [
-            cell[0] + (c0 & 1) as usize,
-            cell[1] + ((c0 >> 1) & 1) as usize,
-            cell[2] + ((c0 >> 2) & 1) as usize,
-        ];
-        let at = p[0] + self.width * p[1];
-        let slot = match axis {
-            0 => &mut self.x[p[2] & 1][at],
-            1 => &mut self.y[p[2] & 1][at],
-            _ => &mut self.z[at],
-        };
-        let stamp = p[2] as u64;
-        if *slot != u64::MAX && *slot >> 32 == stamp {
-            return *slot as u32;
-        }
-        let (f0, f1) = (values[c0 as usize] as f64, values[c1 as usize] as f64);
-        let t = (f0 / (f0 - f1)).clamp(T_EPS, 1.0 - T_EPS);
-        let mut q = grid.point(p[0], p[1], p[2]);
-        q[axis] += t * grid.spacing;
-        let id = positions.len() as u32;
-        positions.push([q.x as f32, q.y as f32, q.z as f32]);
-        *slot = (stamp << 32) | id as u64;
-        id
-    }
-}
-
-fn polygonize(grid: &Grid, lattice: &Lattice, level: &Level, active: &BitSet) -> TriMesh {
-    let table = case_table();
-    let n = grid.cells;
-    let width = n[0] + 1;
-    let plane = width * (n[1] + 1);
-    let mut cache = EdgeCache {
-        width,
-        x: [vec![u64::MAX; plane], vec![u64::MAX; plane]],
-        y: [vec![u64::MAX; plane], vec![u64::MAX; plane]],
-        z: vec![u64::MAX; plane],
-    };
-    // Active blocks by block row (y, z), x increasing: the cells are then
-    // visited in full-grid order.
-    let rows = level.nc[1] * level.nc[2];
-    let mut row_start = vec![0usize; rows + 1];
-    let mut cols: Vec<usize> = Vec::with_capacity(active.len());
-    for idx in active.iter() {
-        row_start[idx / level.nc[0] + 1] += 1;
-        cols.push(idx % level.nc[0]);
-    }
-    for r in 0..rows {
-        row_start[r + 1] += row_start[r];
-    }
-    let mut positions = Vec::new();
-    let mut triangles = Vec::new();
-    let b = level.step;
-    for k in 0..n[2] {
-        for j in 0..n[1] {
-            let row = j / b + level.nc[1] * (k / b);
-            for &ci in &cols[row_start[row]..row_start[row + 1]] {
-                // Corner values, the x = i face carried over from the last
-                // cell.
-                let mut values = [0f32; 8];
-                let i0 = ci * b;
-                for c in [1, 3, 5, 7] {
-                    values[c] = lattice.get(i0, j + ((c >> 1) & 1), k + ((c >> 2) & 1));
-                }
-                for i in i0..((ci + 1) * b).min(n[0]) {
-                    for c in [0, 2, 4, 6] {
-                        values[c] = values[c + 1];
-                        values[c + 1] = lattice.get(i + 1, j + ((c >> 1) & 1), k + ((c >> 2) & 1));
-                    }
-                    let mut case = 0u8;
-                    for (c, v) in values.iter().enumerate() {
-                        debug_assert!(!v.is_nan(), "unevaluated point in an active cell");
-                        if *v < 0.0 {
-                            case |= 1 << c;
-                        }
-                    }
-                    if case == 0 || case == 255 {
-                        continue;
-                    }
-                    for tri in table.triangles(case) {
-                        triangles.push(
-                            tri.map(|e| cache.vertex(grid, &mut positions, [i, j, k], e, &values)),
-                        );
-                    }
-                }
-            }
-        }
-    }
-    TriMesh { positions, triangles, base_color: [1.0; 3], ..Default::default() }
-}
-
 /// A cleaned extraction.
 #[derive(Debug, Clone)]
 pub struct Extraction {
@@ -692,50 +451,4 @@ pub fn extract_mesh(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn grid_covers_the_box_with_cubic_cells() {
-        let b = Aabb { center: Vec3::new(1.0, 2.0, 3.0), size: Vec3::new(2.0, 0.5, 0.01) };
-        let g = Grid::new(&b, 40).expect("grid");
-        assert_eq!(g.cells, [40, 10, 2]);
-        assert!((g.spacing - 0.05).abs() < 1e-12);
-        let a = g.aabb();
-        assert!((a.center - b.center).norm() < 1e-12);
-        for k in 0..3 {
-            assert!(a.size[k] >= b.size[k] - 1e-12);
-            assert!(a.size[k] < b.size[k] + 2.0 * g.spacing);
-        }
-        assert!(Grid::new(&b, 1).is_err());
-        let flat = Aabb { center: Vec3::zeros(), size: Vec3::zeros() };
-        assert!(Grid::new(&flat, 8).is_err());
-        let nan = Aabb { center: Vec3::new(f64::NAN, 0.0, 0.0), size: Vec3::repeat(1.0) };
-        assert!(Grid::new(&nan, 8).is_err());
-    }
-
-    #[test]
-    fn wrong_field_length_is_an_error() {
-        let b = Aabb { center: Vec3::zeros(), size: Vec3::repeat(1.0) };
-        let mut f = |p: &[[f32; 3]]| vec![0.0; p.len() / 2];
-        let r = marching_cubes(&mut f, &b, &MarchingCubesOptions::with_cells(8));
-        assert!(matches!(r, Err(MeshError::FieldLength { .. })));
-    }
-
-    #[test]
-    fn one_inside_point_gives_an_outward_octahedron() {
-        // A single negative lattice point (the centre of a 2×2×2 grid).
-        let b = Aabb { center: Vec3::zeros(), size: Vec3::repeat(2.0) };
-        let mut f = |p: &[[f32; 3]]| {
-            p.iter().map(|q| if q.iter().all(|v| v.abs() < 1e-6) { -1.0 } else { 1.0 }).collect()
-        };
-        let opts = MarchingCubesOptions { coarse_step: 1, ..MarchingCubesOptions::with_cells(2) };
-        let (m, stats) = marching_cubes(&mut f, &b, &opts).expect("mc");
-        assert_eq!(stats.queries, 27);
-        assert_eq!(m.positions.len(), 6);
-        assert_eq!(m.triangles.len(), 8);
-        // Crossings halfway along each edge from the centre.
-        let expected = 4.0 / 3.0 * 0.5f64.powi(3);
-        assert!((m.signed_volume() - expected).abs() < 1e-6, "{}", m.signed_volume());
-    }
-}
+mod tests;

@@ -1,3 +1,4 @@
+use super::axis::{format_tick, format_value, linear_tick_format, LogAxis};
 use super::*;
 
 /// Bar chart input: (category, [(method, value)]).
