@@ -12,7 +12,8 @@
 //! `--set` changes the run's `train.json` (e.g. `--set inv_beta_end=100`,
 //! `--set field.hidden=128`): the ablations of docs/experiments.md.
 //! `--supervision-views N` gives each object N extra supervision views per
-//! state (`supervise/`: fitted, not network inputs; 0 by default).
+//! state (`supervise/`: fitted, not network inputs; 8 by default, as the
+//! train split has them; 0 reproduces the runs before they existed).
 //! `--resume` continues (or, when finished, only scores) the run in OUT.
 //! Prints a progress line every 100 steps and the report (also
 //! written as JSON to `OUT/report.json`; OUT defaults to a temporary
@@ -30,7 +31,7 @@ fn main() {
 fn run() -> Result<(), String> {
     let mut args = std::env::args().skip(1);
     let (mut all, mut steps, mut sets, mut out, mut lpips) = (false, 1500, vec![], None, true);
-    let (mut resume, mut supervision) = (false, 0);
+    let (mut resume, mut supervision) = (false, 8);
     while let Some(a) = args.next() {
         let mut value = |name: &str| args.next().ok_or(format!("{name} needs a value"));
         match a.as_str() {

@@ -58,7 +58,8 @@ pub struct OverfitSpec {
     pub seed: u64,
     /// Continue (or only score) the run already in the output folder.
     pub resume: bool,
-    /// Extra supervision views per state (`supervise/`, not inputs).
+    /// Extra supervision views per state (`supervise/`, not inputs): 8, as
+    /// `art generate` writes for the train split.
     pub supervision: usize,
 }
 
@@ -75,7 +76,7 @@ impl OverfitSpec {
             overrides: vec![],
             seed: 0,
             resume: false,
-            supervision: 0,
+            supervision: 8,
         }
     }
 }
