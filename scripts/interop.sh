@@ -91,22 +91,29 @@ else
   printf '%s\n' "$STAMP" >"$VENV/.interop-ok"
 fi
 
-# ---- gltf-validator (npm) ---------------------------------------------------
-command -v node >/dev/null || die "node is not installed (needed for gltf-validator)"
+# ---- npm: gltf-validator, and playwright-core for `art view`'s pages ---------
+PLAYWRIGHT="playwright-core@1.64.1"
+NPM_PACKAGES=("$GLTF_VALIDATOR" "$PLAYWRIGHT")
 want_version="${GLTF_VALIDATOR#gltf-validator@}"
-have_version="$(node -e 'try{console.log(require(process.argv[1]).version)}catch(e){}' \
-  "$NODE_PREFIX/node_modules/gltf-validator/package.json" 2>/dev/null || true)"
-if [ "$have_version" = "$want_version" ]; then
-  log "reusing $GLTF_VALIDATOR in $NODE_PREFIX"
+command -v node >/dev/null || die "node is not installed (needed for gltf-validator and the browser test)"
+npm_missing=()
+for pkg in "${NPM_PACKAGES[@]}"; do
+  name="${pkg%@*}"
+  have="$(node -e 'try{console.log(require(process.argv[1]).version)}catch(e){}' \
+    "$NODE_PREFIX/node_modules/$name/package.json" 2>/dev/null || true)"
+  [ "$have" = "${pkg##*@}" ] || npm_missing+=("$pkg")
+done
+if [ ${#npm_missing[@]} -eq 0 ]; then
+  log "reusing ${NPM_PACKAGES[*]} in $NODE_PREFIX"
 else
-  command -v npm >/dev/null || die "npm is not installed (needed to install gltf-validator)"
-  log "installing $GLTF_VALIDATOR into $NODE_PREFIX"
+  command -v npm >/dev/null || die "npm is not installed (needed to install ${npm_missing[*]})"
+  log "installing ${NPM_PACKAGES[*]} into $NODE_PREFIX (playwright-core without a browser: Debian's chromium is used)"
   mkdir -p "$NODE_PREFIX"
-  npm install --prefix "$NODE_PREFIX" --no-audit --no-fund --save-exact --loglevel=error "$GLTF_VALIDATOR" >&2
+  PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm install --prefix "$NODE_PREFIX" --no-audit --no-fund --save-exact \
+    --loglevel=error "${NPM_PACKAGES[@]}" >&2
 fi
 
-# ---- Chromium (Debian) and playwright-core (npm), for `art view`'s pages -----
-PLAYWRIGHT="playwright-core@1.64.1"
+# ---- Chromium (Debian's package), for `art view`'s pages --------------------
 CHROMIUM="${CHROMIUM:-$(command -v chromium || true)}"
 if [ -z "$CHROMIUM" ]; then
   log "installing Debian's chromium (first run only)"
@@ -116,16 +123,6 @@ if [ -z "$CHROMIUM" ]; then
     || { "${sudo_[@]}" apt-get update -q >&2 && "${sudo_[@]}" apt-get install -y -q chromium >&2; } \
     || die "cannot install chromium (apt-get install chromium; or set CHROMIUM to a Chromium binary)"
   CHROMIUM="$(command -v chromium)"
-fi
-want_pw="${PLAYWRIGHT#playwright-core@}"
-have_pw="$(node -e 'try{console.log(require(process.argv[1]).version)}catch(e){}' \
-  "$NODE_PREFIX/node_modules/playwright-core/package.json" 2>/dev/null || true)"
-if [ "$have_pw" = "$want_pw" ]; then
-  log "reusing $PLAYWRIGHT in $NODE_PREFIX"
-else
-  log "installing $PLAYWRIGHT into $NODE_PREFIX (no browser download: Debian's chromium is used)"
-  PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm install --prefix "$NODE_PREFIX" --no-audit --no-fund --save-exact \
-    --loglevel=error "$GLTF_VALIDATOR" "$PLAYWRIGHT" >&2
 fi
 
 # ---- the objects to check ---------------------------------------------------

@@ -69,21 +69,22 @@ try {
   check(!webgl, `${path.basename(page_path)}: loads and draws${webgl ? ` (${webgl})` : ""}`);
   if (webgl) throw new Error(webgl);
 
-  // the canvas's pixels, RGBA
-  const pixels = async () => {
-    const r = await page.evaluate(() => {
-      const c = document.getElementById("view");
+  // In the page: the RGBA pixels of a canvas or an image bitmap, as base64.
+  await page.evaluate(() => {
+    window.testRgba = (source) => {
       const t = document.createElement("canvas");
-      [t.width, t.height] = [c.width, c.height];
+      [t.width, t.height] = [source.width, source.height];
       const x = t.getContext("2d");
-      x.drawImage(c, 0, 0);
-      const d = x.getImageData(0, 0, c.width, c.height).data;
+      x.drawImage(source, 0, 0);
+      const d = x.getImageData(0, 0, t.width, t.height).data;
       let s = "";
       for (let i = 0; i < d.length; i += 0x8000) s += String.fromCharCode(...d.subarray(i, i + 0x8000));
-      return { w: c.width, h: c.height, b64: btoa(s) };
-    });
-    return { w: r.w, h: r.h, data: Buffer.from(r.b64, "base64") };
-  };
+      return { w: t.width, h: t.height, b64: btoa(s) };
+    };
+  });
+  const rgba = (r) => ({ w: r.w, h: r.h, data: Buffer.from(r.b64, "base64") });
+  // the canvas's pixels
+  const pixels = async () => rgba(await page.evaluate(() => window.testRgba(document.getElementById("view"))));
   const settle = () => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => { window.artViewer.render(); r(); })));
   const scene = await page.evaluate(() => ({
     background: window.artViewer.scene.background,
@@ -149,18 +150,12 @@ try {
     check(scene.cameras.length === transforms.frames.length, `the page has the capture's ${transforms.frames.length} cameras (${scene.cameras.length})`);
     const states = Math.max(...scene.objects[0].parts.map((p) => p.values.length));
     await page.evaluate(() => window.artViewer.setOptions({ grid: false, axes: false, joints: false, partColors: false }));
-    const decode = (file) => page.evaluate(async (b64) => {
+    // a PNG of the capture, decoded by the browser as it is stored
+    const decode = async (file) => rgba(await page.evaluate(async (b64) => {
       const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
-      const bmp = await createImageBitmap(new Blob([bytes], { type: "image/png" }), { colorSpaceConversion: "none", premultiplyAlpha: "none" });
-      const t = document.createElement("canvas");
-      [t.width, t.height] = [bmp.width, bmp.height];
-      const x = t.getContext("2d");
-      x.drawImage(bmp, 0, 0);
-      const d = x.getImageData(0, 0, bmp.width, bmp.height).data;
-      let s = "";
-      for (let i = 0; i < d.length; i += 0x8000) s += String.fromCharCode(...d.subarray(i, i + 0x8000));
-      return { w: bmp.width, h: bmp.height, b64: btoa(s) };
-    }, fs.readFileSync(path.join(args.cameras, file)).toString("base64")).then((r) => ({ w: r.w, h: r.h, data: Buffer.from(r.b64, "base64") }));
+      const options = { colorSpaceConversion: "none", premultiplyAlpha: "none" };
+      return window.testRgba(await createImageBitmap(new Blob([bytes], { type: "image/png" }), options));
+    }, fs.readFileSync(path.join(args.cameras, file)).toString("base64")));
     const score = (img, truth, mask) => {
       let se = 0, inter = 0, union = 0;
       const n = truth.w * truth.h;
