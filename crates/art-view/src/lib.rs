@@ -107,11 +107,6 @@ pub fn is_view_page(path: &Path) -> bool {
 /// The `<meta>` tag that marks the pages `art view` writes.
 const GENERATOR_TAG: &str = "<meta name=\"generator\" content=\"art view\">";
 
-/// The JavaScript of the joint poses (for tests that run it under Node).
-pub fn pose_js() -> &'static str {
-    POSE_JS
-}
-
 #[derive(Debug, Serialize)]
 struct Scene {
     format: &'static str,
