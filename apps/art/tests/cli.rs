@@ -220,6 +220,36 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
     let gt = art_core::formats::parts_json::read_parts_json(&sample.join("gt/parts.json"), false)
         .expect("gt");
     assert_eq!(parts.parts.len(), gt.parts.len());
+    // --refine: refine.json with a loss per step, the stage in
+    // timings.json; a bad setting fails before anything is written.
+    let refined = dir.path().join("refined");
+    let printed = ok(&[
+        "reconstruct",
+        s(&sample),
+        "--mesh-res",
+        "32",
+        "--refine",
+        "3",
+        "--refine-set",
+        "rays=64",
+        "--refine-set",
+        "eval_stride=8",
+        "-o",
+        s(&refined),
+    ]);
+    assert!(printed.contains("refine: 3 steps"), "{printed}");
+    let read = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).expect("read")).expect("json")
+    };
+    let report = read(&refined.join("refine.json"));
+    assert_eq!(report["losses"].as_array().expect("losses").len(), 3, "{report}");
+    assert!(report["start_loss"].is_number() && report["kept"].is_boolean(), "{report}");
+    assert!(read(&refined.join("timings.json"))["refine"].as_f64().expect("refine") > 0.0);
+    let bad = dir.path().join("bad");
+    let err =
+        fails(&["reconstruct", s(&sample), "--refine", "--refine-set", "nope=1", "-o", s(&bad)]);
+    assert!(err.contains("no such setting"), "{err}");
+    assert!(!bad.exists());
     // And it can be scored.
     let json = dir.path().join("metrics.json");
     ok(&["eval", s(&out), s(&sample), "--json", s(&json)]);
@@ -433,10 +463,17 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
         "--limit",
         "3",
         "--no-lpips",
+        "--refine",
+        "2",
+        "--refine-set",
+        "rays=64",
+        "--refine-set",
+        "eval_stride=8",
         "-o",
         s(&out),
     ]);
     assert!(printed.contains("## Overall: model vs mean-prior baseline"), "{printed}");
+    assert!(printed.contains("## Overall: feed-forward vs refined"), "{printed}");
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(out.join("metrics.jsonl"))
         .expect("metrics.jsonl")
         .lines()
@@ -452,6 +489,8 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
         assert!(l["model"]["runtime_s"].is_number(), "{l}");
         let sample = l["sample"].as_str().expect("sample");
         assert!(out.join("recon").join(sample).join("object.urdf").is_file());
+        assert!(l["refined"]["giou_dist"].is_number(), "{l}");
+        assert!(out.join("recon-refined").join(sample).join("refine.json").is_file());
     }
     let report = std::fs::read_to_string(out.join("report.md")).expect("report");
     assert!(report.contains("given the category and the part count"));

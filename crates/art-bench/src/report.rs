@@ -48,10 +48,50 @@ fn baseline_summary(records: &[Record]) -> Option<Summary> {
     (!with.is_empty()).then(|| summarise(&with))
 }
 
+fn refined_summary(records: &[Record]) -> Option<Summary> {
+    let with: Vec<(String, art_eval::Metrics)> =
+        records.iter().filter_map(|r| r.refined.map(|m| (r.category.clone(), m))).collect();
+    (!with.is_empty()).then(|| summarise(&with))
+}
+
+/// The overall table of two summaries, metric by metric, with the better
+/// one named: `(header, name in the "Better" column, summary)` each.
+fn comparison(left: (&str, &str, &Summary), right: (&str, &str, &Summary)) -> String {
+    let mut md = format!("| Metric | {} | {} | Better |\n|:--|--:|--:|:--|\n", left.0, right.0);
+    for (c, (m, p)) in COLUMNS.iter().zip(left.2.overall.stats.iter().zip(&right.2.overall.stats)) {
+        if c.key == "runtime_s" {
+            continue;
+        }
+        let cell = |s: &Option<art_eval::MeanStd>| {
+            s.map_or("–".to_string(), |s| {
+                format!("{:.d$} ± {:.d$}", s.mean, s.std, d = c.decimals)
+            })
+        };
+        let better = match (m, p) {
+            (Some(m), Some(p)) => {
+                let higher_is_better = c.header.contains('↑');
+                let left_wins = if higher_is_better { m.mean > p.mean } else { m.mean < p.mean };
+                if (m.mean - p.mean).abs() < 1e-12 {
+                    "tie"
+                } else if left_wins {
+                    left.1
+                } else {
+                    right.1
+                }
+            }
+            _ => "–",
+        };
+        md.push_str(&format!("| {} | {} | {} | {better} |\n", c.header, cell(m), cell(p)));
+    }
+    md.push('\n');
+    md
+}
+
 /// The Markdown of `report.md`.
 pub fn report_markdown(records: &[Record], info: &ReportInfo) -> String {
     let model = model_summary(records);
     let baseline = baseline_summary(records);
+    let refined = refined_summary(records);
     let mut md = String::from("# Benchmark\n\n");
     let total = records.len() + info.failures.len();
     md.push_str(&format!(
@@ -81,38 +121,23 @@ pub fn report_markdown(records: &[Record], info: &ReportInfo) -> String {
     );
     if let Some(b) = &baseline {
         md.push_str("## Overall: model vs mean-prior baseline\n\n");
-        md.push_str("| Metric | Model | Mean prior | Better |\n|:--|--:|--:|:--|\n");
-        for (c, (m, p)) in COLUMNS.iter().zip(model.overall.stats.iter().zip(&b.overall.stats)) {
-            if c.key == "runtime_s" {
-                continue;
-            }
-            let cell = |s: &Option<art_eval::MeanStd>| {
-                s.map_or("–".to_string(), |s| {
-                    format!("{:.d$} ± {:.d$}", s.mean, s.std, d = c.decimals)
-                })
-            };
-            let better = match (m, p) {
-                (Some(m), Some(p)) => {
-                    let higher_is_better = c.header.contains('↑');
-                    let model_wins =
-                        if higher_is_better { m.mean > p.mean } else { m.mean < p.mean };
-                    if (m.mean - p.mean).abs() < 1e-12 {
-                        "tie"
-                    } else if model_wins {
-                        "model"
-                    } else {
-                        "mean prior"
-                    }
-                }
-                _ => "–",
-            };
-            md.push_str(&format!("| {} | {} | {} | {better} |\n", c.header, cell(m), cell(p)));
-        }
-        md.push('\n');
+        md.push_str(&comparison(("Model", "model", &model), ("Mean prior", "mean prior", b)));
+    }
+    if let Some(r) = &refined {
+        md.push_str("## Overall: feed-forward vs refined (`--refine`)\n\n");
+        md.push_str(&comparison(
+            ("Feed-forward", "feed-forward", &model),
+            ("Refined", "refined", r),
+        ));
     }
     md.push_str("## Model\n\n");
     md.push_str(&model.to_markdown());
     md.push('\n');
+    if let Some(r) = &refined {
+        md.push_str("## Model, refined on each capture (`--refine`)\n\n");
+        md.push_str(&r.to_markdown());
+        md.push('\n');
+    }
     match &baseline {
         Some(b) => {
             md.push_str("## Mean-prior baseline\n\n");
@@ -151,6 +176,7 @@ pub fn write_report(
     };
     let model = model_summary(records);
     let baseline = baseline_summary(records);
+    let refined = refined_summary(records);
     for (key, name) in PLOTTED {
         let c = column(key);
         let values: Vec<f64> =
@@ -164,6 +190,13 @@ pub fn write_report(
             let mut bars = Vec::new();
             if let Some(s) = row.stats[c] {
                 bars.push(("model".to_string(), s.mean));
+            }
+            if let Some(s) = refined
+                .as_ref()
+                .and_then(|r| r.categories.iter().find(|r| r.category == row.category))
+                .and_then(|r| r.stats[c])
+            {
+                bars.push(("refined".to_string(), s.mean));
             }
             if let Some(s) = baseline
                 .as_ref()
@@ -198,6 +231,7 @@ mod tests {
                 psnr: Some(15.0),
                 ..Default::default()
             }),
+            refined: None,
         }
     }
 

@@ -46,6 +46,9 @@ pub struct Record {
     /// The mean-prior baseline; `None` without a prior or for a category
     /// the prior has not seen.
     pub baseline: Option<Metrics>,
+    /// The model's reconstruction refined on the capture (`--refine`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined: Option<Metrics>,
 }
 
 /// A sample the benchmark could not reconstruct or score: its line of
@@ -62,6 +65,8 @@ pub struct Failure {
 /// Benchmark settings.
 #[derive(Debug, Clone, Default)]
 pub struct BenchOptions {
+    /// The feed-forward reconstruction's options; with `recon.refine` set,
+    /// each sample is reconstructed twice, without and with the refinement.
     pub recon: ReconOptions,
     pub eval: EvalOptions,
 }
@@ -84,8 +89,9 @@ pub fn sample_dirs(data: &Path) -> Result<Vec<PathBuf>, BenchError> {
     Ok(dirs)
 }
 
-/// Reconstructs each sample into `recon_root/<sample>/`, evaluates it and
-/// the baseline; `progress` is called once per finished sample with its
+/// Reconstructs each sample into `recon_root/<sample>/` (and, refined,
+/// into `recon_root/../recon-refined/<sample>/` when `opts.recon.refine` is
+/// set), evaluates it and the baseline; `progress` is called once per finished sample with its
 /// name (from worker threads). Results come back in the order of `samples`:
 /// a sample that fails is a [`Failure`], and the others still run.
 pub fn run_benchmark(
@@ -97,6 +103,10 @@ pub fn run_benchmark(
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<Vec<Result<Record, Failure>>, BenchError> {
     std::fs::create_dir_all(recon_root).map_err(|e| art_core::Error::io(recon_root, e))?;
+    if opts.recon.refine.is_some() {
+        let refined = recon_root.with_file_name(refined_folder(recon_root));
+        std::fs::create_dir_all(&refined).map_err(|e| art_core::Error::io(&refined, e))?;
+    }
     Ok(samples
         .par_iter()
         .map(|dir| {
@@ -135,15 +145,16 @@ fn one_sample(
     recon_root: &Path,
 ) -> Result<Record, BenchError> {
     let name = sample_name(dir);
-    let recon_err = |source| BenchError::Recon { sample: dir.to_path_buf(), source };
     let eval_err = |source| BenchError::Eval { sample: dir.to_path_buf(), source };
-    let started = std::time::Instant::now();
-    let rec = reconstruct(dir, weights, &opts.recon).map_err(recon_err)?;
-    let out = recon_root.join(&name);
-    if out.exists() {
-        std::fs::remove_dir_all(&out).map_err(|e| art_core::Error::io(&out, e))?;
-    }
-    write_reconstruction(&rec, weights, &out, started).map_err(recon_err)?;
+    let plain = ReconOptions { refine: None, ..opts.recon.clone() };
+    let out = reconstruct_into(dir, weights, &plain, &recon_root.join(&name))?;
+    let refined_out = match &opts.recon.refine {
+        None => None,
+        Some(_) => {
+            let root = recon_root.with_file_name(refined_folder(recon_root));
+            Some(reconstruct_into(dir, weights, &opts.recon, &root.join(&name))?)
+        }
+    };
 
     // The truth and the novel views, read once for the model and the baseline.
     let gt_path = dir.join("gt/parts.json");
@@ -153,6 +164,10 @@ fn one_sample(
         .then(|| Capture::read(&novel_path))
         .transpose()?;
     let model = evaluate_reconstruction(&out, &gt, novel.as_ref(), &opts.eval).map_err(eval_err)?;
+    let refined = refined_out
+        .map(|out| evaluate_reconstruction(&out, &gt, novel.as_ref(), &opts.eval))
+        .transpose()
+        .map_err(eval_err)?;
     let category = gt.category.clone().unwrap_or_else(|| {
         // Sample folders are named `<category>_<seed>_s<sequence>`.
         name.rsplitn(3, '_').last().unwrap_or(&name).to_string()
@@ -164,7 +179,31 @@ fn one_sample(
             evaluate_objects(&pred, &gt, novel.as_ref(), &opts.eval, &gt_path).map_err(eval_err)?,
         ),
     };
-    Ok(Record { sample: name, category, parts: gt.parts.len(), model, baseline })
+    Ok(Record { sample: name, category, parts: gt.parts.len(), model, baseline, refined })
+}
+
+/// The refined reconstructions' folder beside `recon_root`: its name with
+/// `-refined` (`recon` → `recon-refined`).
+fn refined_folder(recon_root: &Path) -> String {
+    let name = recon_root.file_name().map_or_else(|| "recon".into(), |n| n.to_string_lossy());
+    format!("{name}-refined")
+}
+
+/// Reconstructs the sample at `dir` into `out` (replacing it).
+fn reconstruct_into(
+    dir: &Path,
+    weights: &Weights,
+    opts: &ReconOptions,
+    out: &Path,
+) -> Result<PathBuf, BenchError> {
+    let recon_err = |source| BenchError::Recon { sample: dir.to_path_buf(), source };
+    let started = std::time::Instant::now();
+    let rec = reconstruct(dir, weights, opts).map_err(recon_err)?;
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(|e| art_core::Error::io(out, e))?;
+    }
+    write_reconstruction(&rec, weights, out, started).map_err(recon_err)?;
+    Ok(out.to_path_buf())
 }
 
 /// Writes `metrics.jsonl`, one [`Record`] or [`Failure`] per line, in the

@@ -99,10 +99,10 @@ pub fn write_reconstruction(
         planes: Param::from_tensor(rec.planes.clone()),
         center: Param::from_tensor(rec.center.clone()),
         size: Param::from_tensor(rec.size.clone()),
-        decoder: weights.decoder.clone(),
+        decoder: rec.decoder.clone().unwrap_or_else(|| weights.decoder.clone()),
     };
     let fpath = dir.path().join("field.safetensors");
-    let cfg = serde_json::to_string(&weights.decoder.config)
+    let cfg = serde_json::to_string(&field.decoder.config)
         .map_err(|e| ReconError::Input(e.to_string()))?;
     let mut store =
         SafetensorsStore::from_file(&fpath).metadata(FIELD_CONFIG_KEY, cfg).overwrite(true);
@@ -118,6 +118,12 @@ pub fn write_reconstruction(
     let text =
         serde_json::to_string_pretty(&scores).map_err(|e| ReconError::Input(e.to_string()))?;
     std::fs::write(&spath, text).map_err(|e| art_core::Error::io(&spath, e))?;
+    if let Some(report) = &rec.refine {
+        let path = dir.path().join("refine.json");
+        let text =
+            serde_json::to_string_pretty(report).map_err(|e| ReconError::Input(e.to_string()))?;
+        std::fs::write(&path, text).map_err(|e| art_core::Error::io(&path, e))?;
+    }
     let mut timings = rec.timings;
     timings.export = t0.elapsed().as_secs_f64();
     timings.total = started.elapsed().as_secs_f64();

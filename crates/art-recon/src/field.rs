@@ -215,8 +215,7 @@ pub fn render_field(
             parts,
             &art_render::Rays::from_core(chunk, &device),
             &options,
-        )
-        .map_err(|e| ReconError::Input(e.to_string()))?;
+        )?;
         image.rgb.extend(r.composite.rgb.into_data().iter::<f32>());
         image.opacity.extend(r.composite.opacity.into_data().iter::<f32>());
     }

@@ -20,6 +20,7 @@ mod export;
 mod field;
 pub mod host_field;
 mod pipeline;
+pub mod refine;
 
 pub use export::{mesh_report, write_reconstruction, MeshReport, PartMeshReport};
 pub use field::{
@@ -31,6 +32,7 @@ pub use pipeline::{
     ProgressFn, ReconOptions, Reconstruction, Timings, Weights, MIN_OBJECT_FRACTION,
     MIN_OBJECT_PIXELS, READ_MAX_SIDE,
 };
+pub use refine::{RefineOptions, RefineReport, RefineSplit, RefineView, DEFAULT_REFINE_STEPS};
 
 use std::path::PathBuf;
 
@@ -43,6 +45,8 @@ pub enum ReconError {
     Model(#[from] art_model::ModelError),
     #[error(transparent)]
     Mesh(#[from] art_mesh::MeshError),
+    #[error(transparent)]
+    Render(#[from] art_render::RenderError),
     #[error("{path}: {message}")]
     Weights { path: PathBuf, message: String },
     #[error("{0}")]

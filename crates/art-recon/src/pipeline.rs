@@ -5,6 +5,7 @@
 //! options, the weights and the in-memory [`Reconstruction`] it makes.
 
 use crate::host_field::HostField;
+use crate::refine::{refine, RefineOptions, RefineReport, RefineView};
 use crate::ReconError;
 use art_core::formats::capture::Capture;
 use art_core::kinematics::physical_from_normalised;
@@ -47,6 +48,9 @@ pub struct ReconOptions {
     /// Told how far the long stages are (reading the frames, meshing the
     /// parts), for a progress bar.
     pub progress: Progress,
+    /// Refine the prediction on the capture itself (`--refine`,
+    /// [`crate::refine`]); `None` is the feed-forward result alone.
+    pub refine: Option<RefineOptions>,
 }
 
 /// A progress hook of [`reconstruct`]: called with the stage's name, the
@@ -83,6 +87,7 @@ impl Default for ReconOptions {
             texture_size: 512,
             max_triangles: 40_000,
             progress: Progress::default(),
+            refine: None,
         }
     }
 }
@@ -127,6 +132,8 @@ pub struct Timings {
     pub read: f64,
     pub preprocess: f64,
     pub forward: f64,
+    /// `--refine` (0 without it).
+    pub refine: f64,
     pub mesh: f64,
     pub export: f64,
     pub total: f64,
@@ -174,6 +181,11 @@ pub struct Reconstruction {
     /// Per part, the existence head's probability (`scores.json`; beyond
     /// the paper, which takes the part count as given).
     pub existence: Vec<f64>,
+    /// What `--refine` did (`refine.json`), when it ran.
+    pub refine: Option<RefineReport>,
+    /// The field decoder the meshes and `field.safetensors` come from when
+    /// `--refine` fine-tuned it; `None`: the weights' own.
+    pub decoder: Option<FieldDecoder>,
 }
 
 fn rows(t: &Tensor<2>) -> Vec<Vec<f64>> {
@@ -326,13 +338,14 @@ pub fn reconstruct(
     }
     let t_read = start.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let views: Vec<View> = images
+    let prepared: Vec<_> = images
+        .iter()
+        .map(|(img, camera)| prepare_view(img, camera, cap.background, cfg.image_size))
+        .collect();
+    let views: Vec<View> = prepared
         .iter()
         .zip(&cap.frames)
-        .map(|((img, camera), f)| {
-            let p = prepare_view(img, camera, cap.background, cfg.image_size);
-            View { rgb: p.rgb, camera: p.camera, state: f.state }
-        })
+        .map(|(p, f)| View { rgb: p.rgb.clone(), camera: p.camera, state: f.state })
         .collect();
     let t_pre = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
@@ -354,6 +367,30 @@ pub fn reconstruct(
     let out = weights.model.forward(&views, parts)?;
     let t_fwd = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
+    let (out, tuned, refine_report) = match &opts.refine {
+        None => (out, None, None),
+        Some(ropts) => {
+            let targets: Vec<RefineView> = prepared
+                .iter()
+                .zip(&cap.frames)
+                .map(|(view, f)| RefineView { view, state: f.state })
+                .collect();
+            let progress = |done, all| opts.progress.report("refining", done, all);
+            let (out, tuned, report) =
+                refine(&weights.decoder, &out, &targets, cap.background, ropts, &progress)?;
+            if !report.kept {
+                warnings.push(format!(
+                    "--refine did not lower the loss on the capture ({:.5} → {:.5}); kept the \
+                     feed-forward prediction",
+                    report.start_loss, report.end_loss
+                ));
+            }
+            (out, tuned, Some(report))
+        }
+    };
+    let decoder = tuned.as_ref().unwrap_or(&weights.decoder);
+    let t_refine = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
     let mut object = object_from_output(&out.articulation, cfg, cap.state_count);
     let mut textured = Vec::with_capacity(parts);
     let mut mesh_profile = Vec::with_capacity(parts);
@@ -362,7 +399,7 @@ pub fn reconstruct(
         // the part's field on the host: the same values as
         // `weights.decoder.query`, several times cheaper per point
         let field = HostField::new(
-            &weights.decoder,
+            decoder,
             &out.planes,
             &out.articulation.center,
             &out.articulation.size,
@@ -428,6 +465,7 @@ pub fn reconstruct(
             read: t_read,
             preprocess: t_pre,
             forward: t_fwd,
+            refine: t_refine,
             mesh: t_mesh,
             export: 0.0,
             total: 0.0,
@@ -435,6 +473,8 @@ pub fn reconstruct(
         warnings,
         mesh_profile,
         existence,
+        refine: refine_report,
+        decoder: tuned,
     })
 }
 

@@ -6,7 +6,7 @@ use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::{relu, sigmoid, silu};
 use burn::tensor::ops::{GridSampleOptions, GridSamplePaddingMode, InterpolateMode};
-use burn::tensor::{Device, Int, Tensor};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Hidden activation of the two field MLPs.
@@ -353,6 +353,34 @@ pub fn query_hexaplanes_grid_sample(planes: Tensor<5>, x_hat: Tensor<3>) -> Tens
     let mask = split.greater_equal_elem(0.0).float();
     let f = minus.clone() + (plus - minus) * mask; // [P, 3, C, M]
     f.permute([0, 3, 1, 2]).reshape([p, m, 3 * c])
+}
+
+/// The eikonal loss (beyond the paper; IDR, NeuS): `mean (‖∇s(x)‖ − 1)²`
+/// over `points_per_part` points drawn uniformly in each part's box
+/// (`center`, `size` `[P, 3]`, taken as constants: the term shapes the
+/// field, not the box), with `∇s` by central differences of step `h`
+/// ([`FieldDecoder::sdf_gradient`]). Without it the "SDF" need not be a
+/// distance, and the sharpness of the density, `β` divided by the SDF's
+/// slope, differs from point to point.
+pub fn eikonal_loss(
+    decoder: &FieldDecoder,
+    planes: Tensor<5>,
+    center: Tensor<2>,
+    size: Tensor<2>,
+    points_per_part: usize,
+    h: f64,
+    rng: &mut impl rand::Rng,
+) -> Tensor<1> {
+    let [p, _] = center.dims();
+    let device = center.device();
+    let m = points_per_part.max(1);
+    let unit: Vec<f32> = (0..p * m * 3).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+    let unit = Tensor::<3>::from_data(TensorData::new(unit, [p, m, 3]), &device);
+    let (center, size) = (center.detach(), size.detach());
+    let points = center.clone().reshape([p, 1, 3]) + unit * (size.clone().reshape([p, 1, 3]) * 0.5);
+    let grad = decoder.sdf_gradient(planes, center, size, points, h);
+    let norm = (grad.square().sum_dim(2) + 1e-12).sqrt();
+    (norm - 1.0).square().mean().reshape([1])
 }
 
 #[cfg(test)]

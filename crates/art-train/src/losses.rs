@@ -269,33 +269,7 @@ pub fn binary_cross_entropy(logits: Tensor<1>, target: &[f32], device: &Device) 
     l.mean().reshape([1])
 }
 
-/// The eikonal loss (beyond the paper; IDR, NeuS): `mean (‖∇s(x)‖ − 1)²`
-/// over `points_per_part` points drawn uniformly in each part's box
-/// (`center`, `size` `[P, 3]`, taken as constants: the term shapes the
-/// field, not the box), with `∇s` by central differences of step `h`
-/// ([`FieldDecoder::sdf_gradient`]). Without it the "SDF" need not be a
-/// distance, and the sharpness of the density, `β` divided by the SDF's
-/// slope, differs from point to point.
-pub fn eikonal_loss(
-    decoder: &art_render::FieldDecoder,
-    planes: Tensor<5>,
-    center: Tensor<2>,
-    size: Tensor<2>,
-    points_per_part: usize,
-    h: f64,
-    rng: &mut impl rand::Rng,
-) -> Tensor<1> {
-    let [p, _] = center.dims();
-    let device = center.device();
-    let m = points_per_part.max(1);
-    let unit: Vec<f32> = (0..p * m * 3).map(|_| rng.random_range(-1.0f32..1.0)).collect();
-    let unit = Tensor::<3>::from_data(burn::tensor::TensorData::new(unit, [p, m, 3]), &device);
-    let (center, size) = (center.detach(), size.detach());
-    let points = center.clone().reshape([p, 1, 3]) + unit * (size.clone().reshape([p, 1, 3]) * 0.5);
-    let grad = decoder.sdf_gradient(planes, center, size, points, h);
-    let norm = (grad.square().sum_dim(2) + 1e-12).sqrt();
-    (norm - 1.0).square().mean().reshape([1])
-}
+pub use art_render::field::eikonal_loss;
 
 #[cfg(test)]
 mod tests {

@@ -26,6 +26,15 @@ pub struct Args {
     /// At most this many samples (the first ones by name).
     #[arg(long, value_parser = crate::args::at_least_one::<usize>())]
     pub limit: Option<usize>,
+    /// Also reconstruct every sample refined on its capture (as `art
+    /// reconstruct --refine [STEPS]`), into OUT/recon-refined/, and report
+    /// the feed-forward and refined results side by side.
+    #[arg(long, value_name = "STEPS", num_args = 0..=1, default_missing_value = "default")]
+    pub refine: Option<String>,
+    /// Change one refinement setting, KEY=VALUE (see `art reconstruct
+    /// --refine-set`); repeatable.
+    #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
+    pub refine_set: Vec<String>,
     /// Skip LPIPS (faster).
     #[arg(long)]
     pub no_lpips: bool,
@@ -41,14 +50,19 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let weights = weights_or_bundled(args.weights.clone())?;
+    let refine = args
+        .refine
+        .as_deref()
+        .map(|steps| art_recon::RefineOptions::from_args(steps, &args.refine_set))
+        .transpose()?;
     let mut inputs = vec![args.data.as_path(), weights.as_path()];
     inputs.extend(args.baseline_data.as_deref());
     let _claim = claim_output(&args.out, &inputs, args.force)?;
     crate::bundled::install_lpips()?;
-    benchmark(args, &weights)
+    benchmark(args, &weights, refine)
 }
 
-fn benchmark(a: Args, weights_dir: &Path) -> Result<()> {
+fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOptions>) -> Result<()> {
     use art_bench::report::{write_report, ReportInfo};
     use art_bench::run::{run_benchmark, sample_dirs, write_metrics_jsonl, BenchOptions};
     let started = std::time::Instant::now();
@@ -66,6 +80,7 @@ fn benchmark(a: Args, weights_dir: &Path) -> Result<()> {
         .context("fitting the mean-prior baseline")?;
     let mut opts = BenchOptions::default();
     opts.recon.mesh_res = a.mesh_res;
+    opts.recon.refine = refine;
     if !a.no_lpips {
         let lpips = art_lpips::Lpips::load_default(&device).context("loading the LPIPS weights")?;
         opts.eval.lpips = Some(art_eval::lpips_hook(lpips, device));

@@ -22,6 +22,16 @@ pub struct Args {
     /// Marching-cubes cells along each part box's longest side (4 to 512).
     #[arg(long, default_value_t = 96, value_parser = crate::args::within::<usize>(4, crate::args::MAX_MESH_RES))]
     pub mesh_res: usize,
+    /// After the network's prediction, fit it to the capture itself for
+    /// STEPS steps (default without a number: art_recon::DEFAULT_REFINE_STEPS):
+    /// the parts' planes and articulation against the images and masks.
+    /// Writes OUT/refine.json.
+    #[arg(long, value_name = "STEPS", num_args = 0..=1, default_missing_value = "default")]
+    pub refine: Option<String>,
+    /// Change one refinement setting, KEY=VALUE (a field of
+    /// art_recon::RefineOptions, e.g. planes_lr=0.02); repeatable.
+    #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
+    pub refine_set: Vec<String>,
     /// Print the seconds per stage.
     #[arg(long)]
     pub timings: bool,
@@ -39,8 +49,13 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let weights_dir = weights_or_bundled(args.weights.clone())?;
+    let refine = args
+        .refine
+        .as_deref()
+        .map(|steps| art_recon::RefineOptions::from_args(steps, &args.refine_set))
+        .transpose()?;
     let _claim = claim_output(&args.out, &[&args.capture, &weights_dir], args.force)?;
-    reconstruct(&args, &weights_dir)?;
+    reconstruct(&args, &weights_dir, refine)?;
     if args.view {
         let opts = art_view::ViewOptions { capture: Some(args.capture), ..Default::default() };
         let page = args.out.join("view.html");
@@ -51,7 +66,11 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// The reconstruction itself, written to `args.out`.
-fn reconstruct(args: &Args, weights_dir: &Path) -> Result<()> {
+fn reconstruct(
+    args: &Args,
+    weights_dir: &Path,
+    refine: Option<art_recon::RefineOptions>,
+) -> Result<()> {
     use art_recon::{load_weights, reconstruct, write_reconstruction, PartCount, ReconOptions};
     let started = std::time::Instant::now();
     let parts = match args.parts.as_deref() {
@@ -72,7 +91,8 @@ fn reconstruct(args: &Args, weights_dir: &Path) -> Result<()> {
             bar.set_message(stage.to_string());
         })
     };
-    let opts = ReconOptions { parts, mesh_res: args.mesh_res, progress, ..Default::default() };
+    let opts =
+        ReconOptions { parts, mesh_res: args.mesh_res, progress, refine, ..Default::default() };
     let rec = reconstruct(&args.capture, &w, &opts);
     bar.finish_and_clear();
     let rec = rec?;
@@ -81,10 +101,21 @@ fn reconstruct(args: &Args, weights_dir: &Path) -> Result<()> {
     }
     let t = write_reconstruction(&rec, &w, &args.out, started)?;
     println!("wrote {} ({} parts) in {:.2} s", args.out.display(), rec.object.parts.len(), t.total);
+    if let Some(r) = &rec.refine {
+        println!(
+            "refine: {} steps in {:.1} s, composite PSNR on the capture {:.2} → {:.2} dB{}",
+            r.options.steps,
+            r.seconds,
+            r.start_psnr,
+            r.end_psnr,
+            if r.kept { "" } else { " (not kept)" }
+        );
+    }
     if args.timings {
         println!(
-            "read {:.3} s, preprocess {:.3} s, forward {:.3} s, meshing {:.3} s, export {:.3} s",
-            t.read, t.preprocess, t.forward, t.mesh, t.export
+            "read {:.3} s, preprocess {:.3} s, forward {:.3} s, refine {:.3} s, meshing {:.3} s, \
+             export {:.3} s",
+            t.read, t.preprocess, t.forward, t.refine, t.mesh, t.export
         );
     }
     Ok(())

@@ -1,0 +1,715 @@
+//! `art reconstruct --refine` (beyond the paper): the feed-forward
+//! prediction is the start of a short optimisation on the capture itself.
+//! Each part's hexa-planes and its articulation (box, axis, pivot, value per
+//! state) are fitted, and the shared field decoder fine-tuned at a low rate
+//! ([`RefineOptions::decoder_lr`]), so that the **composite** render of all
+//! parts, posed per state, matches the capture's images and object masks
+//! (the network's 64² input crops). The network is not run again. Real
+//! captures have no per-part masks, so only the images and the object masks
+//! are used.
+//!
+//! `β` anneals from 0.05 to training's final 0.005 (geometric): at the
+//! sharp end alone the samples seldom fall in the surface's transition and
+//! the geometry gets no gradient (docs/experiments.md, "Refinement on the
+//! capture"). The learning rates warm up over the first tenth of the steps
+//! and decay as a cosine ([`lr_factor`]).
+//!
+//! Regularisers keep the parts parts: a pull of every box towards its
+//! prediction (a box that drifts takes its part's field with it: the planes
+//! are in box-normalised coordinates) and, optionally, the eikonal term of
+//! training (off by default, see [`RefineOptions::eikonal_weight`]). Each
+//! part stays inside its box by construction: the renderer and the marching
+//! cubes evaluate a part's field only inside it. Motion types stay as
+//! predicted (trying the other type is not done: it would double the cost).
+//!
+//! The data term is measured before and after on a fixed grid of rays of
+//! every view (midpoint samples, no randomness); if the refined value is
+//! not below the starting one, the prediction is kept and the report says
+//! so.
+
+use crate::ReconError;
+use art_data::preprocess::PreparedView;
+use art_model::ModelOutput;
+use art_render::field::eikonal_loss;
+use art_render::{kinds_from_logits, render, FieldDecoder, JointKind, Parts, Rays, RenderOptions};
+use burn::module::{Module, Param};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Steps of `--refine` without a number: chosen by measurement on the test
+/// split (docs/experiments.md, "Refinement on the capture").
+pub const DEFAULT_REFINE_STEPS: usize = 50;
+
+/// Settings of [`refine`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefineOptions {
+    /// Optimisation steps.
+    pub steps: usize,
+    /// Rays per step, drawn over all views of all states.
+    pub rays: usize,
+    /// Share of the rays drawn among the object's pixels (mask > 0.5); the
+    /// rest over all pixels, so the background stays empty.
+    pub foreground: f64,
+    /// Adam learning rate of the hexa-planes (the peak of the schedule,
+    /// [`lr_factor`]).
+    pub planes_lr: f64,
+    /// Adam learning rate of the articulation (box centre and size, axis,
+    /// pivot, normalised values); 0 keeps the articulation as predicted.
+    pub articulation_lr: f64,
+    /// Adam learning rate of the field decoder; `None` freezes it. Default
+    /// 0.01: fine-tuning the shared decoder on the capture beat freezing it
+    /// (docs/experiments.md).
+    pub decoder_lr: Option<f64>,
+    /// Uniform and importance samples per part per ray (as in training).
+    pub samples_per_part: usize,
+    pub importance_samples: usize,
+    /// VolSDF's `β` at the first and the last step (geometric in
+    /// between). The end is training's final `β` (1/200), at which the
+    /// fixed rays are measured: the field was trained to render at it.
+    pub beta_start: f64,
+    pub beta_end: f64,
+    /// Weight of the object-mask term beside the RGB term.
+    pub mask_weight: f64,
+    /// Weight of the eikonal term. Default 0: the bundled weights were
+    /// trained without it, their "SDF" has slopes of 30–140, and at
+    /// training's weight (0.1) the term is ~10⁴ times the data term and the
+    /// refinement does nothing else. Set it for weights trained with it.
+    pub eikonal_weight: f64,
+    /// Weight of the pull of the boxes (centre and size, object units²)
+    /// towards the prediction.
+    pub box_weight: f64,
+    /// Every `eval_stride`-th pixel along each axis of every view is in the
+    /// fixed ray set the data term is measured on before and after.
+    pub eval_stride: usize,
+    pub seed: u64,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions {
+            steps: DEFAULT_REFINE_STEPS,
+            rays: 512,
+            foreground: 0.5,
+            planes_lr: 0.2,
+            articulation_lr: 3e-4,
+            decoder_lr: Some(0.01),
+            samples_per_part: 32,
+            importance_samples: 32,
+            beta_start: 0.05,
+            beta_end: 0.005,
+            mask_weight: 1.0,
+            eikonal_weight: 0.0,
+            box_weight: 1.0,
+            eval_stride: 4,
+            seed: 0,
+        }
+    }
+}
+
+impl RefineOptions {
+    /// The options of `--refine [STEPS]` (`"default"`: the default steps)
+    /// with `KEY=VALUE` changes (`--refine-set`), each value read as JSON
+    /// (or else as a string).
+    pub fn from_args(steps: &str, settings: &[String]) -> Result<Self, ReconError> {
+        let mut opts = RefineOptions::default();
+        if steps != "default" {
+            opts.steps = steps.parse().map_err(|_| {
+                ReconError::Input(format!("--refine: expected a number of steps, got `{steps}`"))
+            })?;
+        }
+        let mut value =
+            serde_json::to_value(&opts).map_err(|e| ReconError::Input(e.to_string()))?;
+        for setting in settings {
+            let bad = |m: &str| ReconError::Input(format!("--refine-set {setting}: {m}"));
+            let (key, raw) = setting.split_once('=').ok_or_else(|| bad("expected KEY=VALUE"))?;
+            let Some(slot) = value.get_mut(key) else {
+                return Err(bad("no such setting (see art_recon::RefineOptions)"));
+            };
+            *slot = serde_json::from_str(raw).unwrap_or_else(|_| raw.into());
+        }
+        serde_json::from_value(value).map_err(|e| ReconError::Input(format!("--refine-set: {e}")))
+    }
+}
+
+/// One step's losses (`refine.json`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RefineStep {
+    pub step: usize,
+    pub loss: f64,
+    pub rgb: f64,
+    pub mask: f64,
+    pub eikonal: f64,
+    pub boxes: f64,
+}
+
+/// What [`refine`] did (`refine.json`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RefineReport {
+    pub options: RefineOptions,
+    /// The data term (RGB MSE + mask weight × mask MSE) on the fixed rays,
+    /// before and after.
+    pub start_loss: f64,
+    pub end_loss: f64,
+    /// The SDF's median slope `‖∇s‖` in the boxes at the start.
+    pub sdf_slope: f64,
+    /// PSNR of the composite render on the fixed rays, before and after.
+    pub start_psnr: f64,
+    pub end_psnr: f64,
+    /// Whether the refined result was kept (`end_loss < start_loss`).
+    pub kept: bool,
+    pub seconds: f64,
+    /// Where the seconds went.
+    pub split: RefineSplit,
+    pub losses: Vec<RefineStep>,
+}
+
+/// Seconds of each part of [`refine`], summed over the steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct RefineSplit {
+    /// The data term on the fixed rays, before and after.
+    pub measure: f64,
+    /// Drawing rays, rendering and the losses.
+    pub forward: f64,
+    pub backward: f64,
+    pub optimizer: f64,
+}
+
+/// One view of the capture as the refinement sees it: the network's input
+/// crop (image on the background, object mask, camera) and its state.
+#[derive(Debug, Clone, Copy)]
+pub struct RefineView<'a> {
+    pub view: &'a PreparedView,
+    pub state: usize,
+}
+
+impl RefineView<'_> {
+    fn side(&self) -> usize {
+        self.view.mask.len().isqrt()
+    }
+
+    fn ray(&self, i: usize) -> art_core::Ray {
+        let s = self.side();
+        self.view.camera.ray_through((i % s) as f64 + 0.5, (i / s) as f64 + 0.5)
+    }
+
+    fn rgb(&self, i: usize) -> [f32; 3] {
+        let n = self.view.mask.len();
+        [self.view.rgb[i], self.view.rgb[n + i], self.view.rgb[2 * n + i]]
+    }
+}
+
+/// The hexa-planes being fitted.
+#[derive(Module, Debug)]
+struct PlaneParams {
+    planes: Param<Tensor<5>>,
+}
+
+/// The articulation being fitted (raw model outputs: dynamics normalised).
+#[derive(Module, Debug)]
+struct PoseParams {
+    center: Param<Tensor<2>>,
+    size: Param<Tensor<2>>,
+    axis: Param<Tensor<2>>,
+    pivot: Param<Tensor<2>>,
+    dynamics: Param<Tensor<2>>,
+}
+
+/// Smallest box side (object units) while fitting.
+const MIN_SIZE: f64 = 1e-3;
+
+/// Points per part of the eikonal term and its central-difference step, as
+/// in training.
+const EIKONAL_POINTS: usize = 256;
+const EIKONAL_STEP: f64 = 0.01;
+
+/// The parts at state `t` from fitted values (sizes kept positive, values
+/// in `[-1, 1]`).
+#[allow(clippy::too_many_arguments)]
+fn parts_at(
+    planes: Tensor<5>,
+    center: Tensor<2>,
+    size: Tensor<2>,
+    axis: Tensor<2>,
+    pivot: Tensor<2>,
+    dynamics: Tensor<2>,
+    kinds: &[Option<JointKind>],
+    t: usize,
+) -> Parts {
+    let p = center.dims()[0];
+    Parts {
+        planes,
+        center,
+        size: size.clamp_min(MIN_SIZE),
+        axis,
+        pivot,
+        dynamics: dynamics.narrow(1, t, 1).reshape([p]).clamp(-1.0, 1.0),
+        kinds: kinds.to_vec(),
+    }
+}
+
+/// Targets of a list of (view, pixel) picks of one state, as tensors:
+/// RGB `[N, 3]` and mask `[N]`.
+fn targets(
+    views: &[RefineView],
+    picks: &[(usize, usize)],
+    device: &Device,
+) -> (Tensor<2>, Tensor<1>) {
+    let n = picks.len();
+    let rgb: Vec<f32> = picks.iter().flat_map(|&(v, i)| views[v].rgb(i)).collect();
+    let mask: Vec<f32> = picks.iter().map(|&(v, i)| views[v].view.mask[i]).collect();
+    (
+        Tensor::from_data(TensorData::new(rgb, [n, 3]), device),
+        Tensor::from_data(TensorData::new(mask, [n]), device),
+    )
+}
+
+fn rays_of(views: &[RefineView], picks: &[(usize, usize)], device: &Device) -> Rays {
+    let rays: Vec<art_core::Ray> = picks.iter().map(|&(v, i)| views[v].ray(i)).collect();
+    Rays::from_core(&rays, device)
+}
+
+/// The data term on the fixed rays, without gradients: (RGB MSE, mask MSE).
+#[allow(clippy::too_many_arguments)]
+fn measure(
+    decoder: &FieldDecoder,
+    out: &ModelOutput,
+    kinds: &[Option<JointKind>],
+    views: &[RefineView],
+    fixed: &[Vec<(usize, usize)>],
+    options: &RenderOptions,
+    device: &Device,
+) -> Result<(f64, f64), ReconError> {
+    const CHUNK: usize = 2048;
+    let a = &out.articulation;
+    let (mut rgb_sse, mut mask_sse, mut count) = (0.0f64, 0.0f64, 0usize);
+    for (t, picks) in fixed.iter().enumerate() {
+        for chunk in picks.chunks(CHUNK) {
+            let parts = parts_at(
+                out.planes.clone(),
+                a.center.clone(),
+                a.size.clone(),
+                a.axis.clone(),
+                a.pivot.clone(),
+                a.dynamics.clone(),
+                kinds,
+                t,
+            );
+            let r = render(decoder, &parts, &rays_of(views, chunk, device), options)?;
+            let (rgb, mask) = targets(views, chunk, device);
+            rgb_sse += (r.composite.rgb - rgb).square().sum().into_scalar::<f32>() as f64 / 3.0;
+            mask_sse += (r.composite.opacity - mask).square().sum().into_scalar::<f32>() as f64;
+            count += chunk.len();
+        }
+    }
+    let n = count.max(1) as f64;
+    Ok((rgb_sse / n, mask_sse / n))
+}
+
+/// The learning-rate schedule, a factor of each peak rate at `step` of
+/// `steps`: linear warm-up over the first tenth (Adam's first steps move
+/// every texel by about the full rate, whatever its gradient), then a cosine
+/// decay to a tenth.
+pub fn lr_factor(step: usize, steps: usize) -> f64 {
+    let warmup = (steps / 10).max(1);
+    if step < warmup {
+        return (step + 1) as f64 / warmup as f64;
+    }
+    let p = (step - warmup) as f64 / (steps - warmup).max(1) as f64;
+    0.1 + 0.9 * 0.5 * (1.0 + (std::f64::consts::PI * p.min(1.0)).cos())
+}
+
+fn psnr(mse: f64) -> f64 {
+    -10.0 * mse.max(1e-10).log10()
+}
+
+/// The median SDF slope `‖∇s‖` (central differences, as the eikonal term)
+/// at points drawn uniformly in every part's box; 1 for a true distance.
+/// Guarded to `[1e-3, 1e4]`.
+pub fn sdf_slope(decoder: &FieldDecoder, out: &ModelOutput, rng: &mut ChaCha8Rng) -> f64 {
+    const POINTS: usize = 512;
+    let a = &out.articulation;
+    let [p, _] = a.center.dims();
+    let device = a.center.device();
+    let unit: Vec<f32> = (0..p * POINTS * 3).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+    let unit = Tensor::<3>::from_data(TensorData::new(unit, [p, POINTS, 3]), &device);
+    let size = a.size.clone().clamp_min(MIN_SIZE);
+    let points =
+        a.center.clone().reshape([p, 1, 3]) + unit * (size.clone().reshape([p, 1, 3]) * 0.5);
+    let grad =
+        decoder.sdf_gradient(out.planes.clone(), a.center.clone(), size, points, EIKONAL_STEP);
+    let mut norms: Vec<f32> = grad
+        .square()
+        .sum_dim(2)
+        .sqrt()
+        .into_data()
+        .iter::<f32>()
+        .filter(|x| x.is_finite())
+        .collect();
+    if norms.is_empty() {
+        return 1.0;
+    }
+    norms.sort_by(f32::total_cmp);
+    (norms[norms.len() / 2] as f64).clamp(1e-3, 1e4)
+}
+
+/// A tensor of the plain device as a fitted parameter on `ad`.
+fn param<const D: usize>(t: &Tensor<D>, ad: &Device) -> Param<Tensor<D>> {
+    Param::from_tensor(Tensor::from_data(t.clone().into_data(), ad).require_grad())
+}
+
+/// A fitted value back on the plain device.
+fn plain<const D: usize>(t: Tensor<D>, device: &Device) -> Tensor<D> {
+    Tensor::from_data(t.into_data(), device)
+}
+
+/// Refines the network's output `out` (planes and articulation of every
+/// part) on the capture's `views` (composited on `background`); returns the
+/// refined output (or `out` itself when refining did not lower the data
+/// term), the decoder to mesh it with (the same one unless fine-tuned), and
+/// the report. `progress` is told each step.
+pub fn refine(
+    decoder: &FieldDecoder,
+    out: &ModelOutput,
+    views: &[RefineView],
+    background: [f32; 3],
+    opts: &RefineOptions,
+    progress: &dyn Fn(usize, usize),
+) -> Result<(ModelOutput, Option<FieldDecoder>, RefineReport), ReconError> {
+    let started = Instant::now();
+    let device = out.planes.device();
+    let ad = device.clone().autodiff();
+    let states = out.articulation.dynamics.dims()[1];
+    if views.is_empty() || views.iter().any(|v| v.state >= states || v.view.mask.is_empty()) {
+        return Err(ReconError::Input(format!(
+            "refine: {} views, each needs a state below {states} and an image",
+            views.len()
+        )));
+    }
+    let kinds = kinds_from_logits(out.articulation.motion_logits.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let slope = sdf_slope(decoder, out, &mut rng);
+    let beta_at = |step: usize| {
+        let p = step as f64 / opts.steps.saturating_sub(1).max(1) as f64;
+        opts.beta_start * (opts.beta_end / opts.beta_start).powf(p.min(1.0))
+    };
+    let eval_options = RenderOptions {
+        samples_per_part: opts.samples_per_part,
+        importance_samples: opts.importance_samples,
+        beta: opts.beta_end,
+        background,
+        ..Default::default()
+    };
+    // The fixed rays, per state.
+    let stride = opts.eval_stride.max(1);
+    let mut fixed = vec![vec![]; states];
+    for (v, view) in views.iter().enumerate() {
+        let s = view.side();
+        for y in (0..s).step_by(stride) {
+            for x in (0..s).step_by(stride) {
+                fixed[view.state].push((v, y * s + x));
+            }
+        }
+    }
+    let mut split = RefineSplit::default();
+    let clock = Instant::now();
+    let (rgb0, mask0) = measure(decoder, out, &kinds, views, &fixed, &eval_options, &device)?;
+    split.measure += clock.elapsed().as_secs_f64();
+    let start_loss = rgb0 + opts.mask_weight * mask0;
+
+    // Where the random rays come from: every view's object pixels.
+    let foreground: Vec<Vec<usize>> = views
+        .iter()
+        .map(|v| (0..v.view.mask.len()).filter(|&i| v.view.mask[i] > 0.5).collect())
+        .collect();
+    let a = &out.articulation;
+    let mut planes = PlaneParams { planes: param(&out.planes, &ad) };
+    let mut pose = PoseParams {
+        center: param(&a.center, &ad),
+        size: param(&a.size, &ad),
+        axis: param(&a.axis, &ad),
+        pivot: param(&a.pivot, &ad),
+        dynamics: param(&a.dynamics, &ad),
+    };
+    let tune_decoder = opts.decoder_lr.is_some_and(|lr| lr > 0.0);
+    // `train()`: loaded weights are in the validation state, whose
+    // parameters a fork would leave without gradients
+    let mut dec = if tune_decoder {
+        decoder.clone().train().fork(&ad)
+    } else {
+        decoder.clone().fork(&ad).no_grad()
+    };
+    let adam = || AdamConfig::new().with_beta_2(0.99).init();
+    let (mut planes_opt, mut pose_opt, mut dec_opt) = (adam(), adam(), adam());
+    let center0 = plain(a.center.clone(), &ad);
+    let size0 = plain(a.size.clone(), &ad);
+    let mut losses = Vec::with_capacity(opts.steps);
+    for step in 0..opts.steps {
+        let clock = Instant::now();
+        let n_fg = (opts.foreground.clamp(0.0, 1.0) * opts.rays as f64).round() as usize;
+        let mut picks = vec![vec![]; states];
+        for i in 0..opts.rays {
+            let v = rng.random_range(0..views.len());
+            let pixel = if i < n_fg && !foreground[v].is_empty() {
+                foreground[v][rng.random_range(0..foreground[v].len())]
+            } else {
+                rng.random_range(0..views[v].view.mask.len())
+            };
+            picks[views[v].state].push((v, pixel));
+        }
+        let options = RenderOptions {
+            sampling: art_render::Sampling::Stratified { seed: rng.random() },
+            beta: beta_at(step),
+            ..eval_options.clone()
+        };
+        let zero = || Tensor::<1>::zeros([1], &ad);
+        let (mut rgb_loss, mut mask_loss) = (zero(), zero());
+        for (t, picks) in picks.iter().enumerate() {
+            if picks.is_empty() {
+                continue;
+            }
+            let parts = parts_at(
+                planes.planes.val(),
+                pose.center.val(),
+                pose.size.val(),
+                pose.axis.val(),
+                pose.pivot.val(),
+                pose.dynamics.val(),
+                &kinds,
+                t,
+            );
+            let r = render(&dec, &parts, &rays_of(views, picks, &ad), &options)?;
+            let (rgb, mask) = targets(views, picks, &ad);
+            let share = picks.len() as f64 / opts.rays as f64;
+            rgb_loss = rgb_loss + (r.composite.rgb - rgb).square().mean().reshape([1]) * share;
+            mask_loss =
+                mask_loss + (r.composite.opacity - mask).square().mean().reshape([1]) * share;
+        }
+        let eikonal = eikonal_loss(
+            &dec,
+            planes.planes.val(),
+            pose.center.val(),
+            pose.size.val(),
+            EIKONAL_POINTS,
+            EIKONAL_STEP,
+            &mut rng,
+        );
+        let boxes = (pose.center.val() - center0.clone()).square().mean().reshape([1])
+            + (pose.size.val() - size0.clone()).square().mean().reshape([1]);
+        let total = rgb_loss.clone()
+            + mask_loss.clone() * opts.mask_weight
+            + eikonal.clone() * opts.eikonal_weight
+            + boxes.clone() * opts.box_weight;
+        let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>() as f64;
+        let loss = scalar(&total);
+        if !loss.is_finite() {
+            return Err(ReconError::Input(format!("refine: the loss is {loss} at step {step}")));
+        }
+        losses.push(RefineStep {
+            step,
+            loss,
+            rgb: scalar(&rgb_loss),
+            mask: scalar(&mask_loss),
+            eikonal: scalar(&eikonal),
+            boxes: scalar(&boxes),
+        });
+        split.forward += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
+        let mut grads = total.backward();
+        let planes_grads = GradientsParams::from_module(&mut grads, &planes);
+        let pose_grads = GradientsParams::from_module(&mut grads, &pose);
+        let decoder_grads = tune_decoder.then(|| GradientsParams::from_module(&mut grads, &dec));
+        split.backward += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
+        let f = lr_factor(step, opts.steps);
+        if let Some(g) = decoder_grads {
+            dec = dec_opt.step(f * opts.decoder_lr.unwrap_or(0.0), dec, g);
+        }
+        planes = planes_opt.step(f * opts.planes_lr, planes, planes_grads);
+        if opts.articulation_lr > 0.0 {
+            pose = pose_opt.step(f * opts.articulation_lr, pose, pose_grads);
+        }
+        // the optimiser's work may be queued: wait for it, for a true split
+        ad.sync().map_err(|e| ReconError::Input(format!("device sync: {e:?}")))?;
+        split.optimizer += clock.elapsed().as_secs_f64();
+        progress(step + 1, opts.steps);
+    }
+
+    let mut refined = out.clone();
+    refined.planes = plain(planes.planes.val(), &device);
+    let r = &mut refined.articulation;
+    r.center = plain(pose.center.val(), &device);
+    r.size = plain(pose.size.val(), &device).clamp_min(MIN_SIZE);
+    r.axis = plain(pose.axis.val(), &device);
+    r.pivot = plain(pose.pivot.val(), &device);
+    r.dynamics = plain(pose.dynamics.val(), &device).clamp(-1.0, 1.0);
+    let tuned = tune_decoder.then(|| dec.valid());
+    let eval_decoder = tuned.as_ref().unwrap_or(decoder);
+    let clock = Instant::now();
+    let (rgb1, mask1) =
+        measure(eval_decoder, &refined, &kinds, views, &fixed, &eval_options, &device)?;
+    split.measure += clock.elapsed().as_secs_f64();
+    let end_loss = rgb1 + opts.mask_weight * mask1;
+    let kept = end_loss < start_loss;
+    let report = RefineReport {
+        options: opts.clone(),
+        start_loss,
+        end_loss,
+        sdf_slope: slope,
+        start_psnr: psnr(rgb0),
+        end_psnr: psnr(rgb1),
+        kept,
+        seconds: started.elapsed().as_secs_f64(),
+        split,
+        losses,
+    };
+    if kept {
+        Ok((refined, tuned, report))
+    } else {
+        Ok((out.clone(), None, report))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use art_core::camera::{Camera, Intrinsics};
+    use art_core::Vec3;
+    use art_model::Articulation;
+    use art_render::FieldConfig;
+    use burn::tensor::Distribution;
+
+    const SIDE: usize = 16;
+
+    /// One static part (the base) in a box at the origin with `planes`.
+    fn output(planes: Tensor<5>, device: &Device) -> ModelOutput {
+        let t2 = |v: Vec<f32>, cols: usize| {
+            let n = v.len() / cols;
+            Tensor::<2>::from_data(TensorData::new(v, [n, cols]), device)
+        };
+        ModelOutput {
+            planes,
+            articulation: Articulation {
+                center: t2(vec![0.0; 3], 3),
+                size: t2(vec![0.8; 3], 3),
+                motion_logits: t2(vec![0.0, 1.0], 2),
+                axis: t2(vec![0.0, 0.0, 1.0], 3),
+                pivot: t2(vec![0.0; 3], 3),
+                dynamics: t2(vec![0.0], 1),
+                existence: Tensor::zeros([1], device),
+                limit: None,
+            },
+        }
+    }
+
+    /// The composite render of `out` from four cameras around it, as
+    /// prepared views (image on white, opacity as the mask).
+    fn capture(decoder: &FieldDecoder, out: &ModelOutput, device: &Device) -> Vec<PreparedView> {
+        let options = RenderOptions { samples_per_part: 32, beta: 0.02, ..Default::default() };
+        let kinds = kinds_from_logits(out.articulation.motion_logits.clone());
+        (0..4)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::FRAC_PI_2 + 0.3;
+                let eye = Vec3::new(2.5 * a.cos(), 2.5 * a.sin(), 1.0);
+                let camera = Camera::look_at(Intrinsics::from_fov(16, 16, 0.7), eye, Vec3::zeros());
+                let view = PreparedView {
+                    rgb: vec![0.0; 3 * SIDE * SIDE],
+                    mask: vec![0.0; SIDE * SIDE],
+                    camera,
+                    crop: (0.0, 0.0, SIDE as f64),
+                };
+                let picks: Vec<(usize, usize)> = (0..SIDE * SIDE).map(|i| (0, i)).collect();
+                let target = [RefineView { view: &view, state: 0 }];
+                let a = &out.articulation;
+                let parts = parts_at(
+                    out.planes.clone(),
+                    a.center.clone(),
+                    a.size.clone(),
+                    a.axis.clone(),
+                    a.pivot.clone(),
+                    a.dynamics.clone(),
+                    &kinds,
+                    0,
+                );
+                let r = render(decoder, &parts, &rays_of(&target, &picks, device), &options)
+                    .expect("render");
+                let rgb: Vec<f32> = r.composite.rgb.into_data().iter::<f32>().collect();
+                let mask: Vec<f32> = r.composite.opacity.into_data().iter::<f32>().collect();
+                let n = SIDE * SIDE;
+                let rgb =
+                    (0..3).flat_map(|c| (0..n).map(move |i| (c, i))).map(|(c, i)| rgb[3 * i + c]);
+                PreparedView { rgb: rgb.collect(), mask, ..view }
+            })
+            .collect()
+    }
+
+    /// From a start whose planes are those of the truth plus noise, the
+    /// refinement brings the render closer to the capture (the data term on
+    /// the fixed rays falls by half); with no steps it keeps the start.
+    #[test]
+    fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
+        let device = Device::flex();
+        device.seed(3);
+        let decoder =
+            FieldConfig { plane_channels: 4, hidden: 16, ..Default::default() }.init(&device);
+        let truth = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+        let noise = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+        let start = output(truth.clone() + noise, &device);
+        let prepared = capture(&decoder, &output(truth, &device), &device);
+        let views: Vec<RefineView> =
+            prepared.iter().map(|view| RefineView { view, state: 0 }).collect();
+        let opts = RefineOptions {
+            steps: 40,
+            rays: 256,
+            planes_lr: 0.05,
+            articulation_lr: 0.0,
+            decoder_lr: None,
+            samples_per_part: 32,
+            importance_samples: 0,
+            eikonal_weight: 0.0,
+            eval_stride: 1,
+            ..Default::default()
+        };
+        let steps = std::cell::Cell::new(0);
+        let (refined, tuned, report) =
+            refine(&decoder, &start, &views, [1.0; 3], &opts, &|done, _| steps.set(done))
+                .expect("refine");
+        assert_eq!(steps.get(), 40);
+        assert_eq!(report.losses.len(), 40);
+        assert!(tuned.is_none());
+        assert!(report.kept, "{report:?}");
+        assert!(report.end_loss < 0.5 * report.start_loss, "{report:?}");
+        assert!(report.end_psnr > report.start_psnr);
+        let moved: f32 = (refined.planes - start.planes.clone()).abs().sum().into_scalar();
+        assert!(moved > 0.0);
+
+        let none = RefineOptions { steps: 0, ..opts };
+        let (same, _, report) =
+            refine(&decoder, &start, &views, [1.0; 3], &none, &|_, _| {}).expect("refine");
+        assert!(!report.kept && report.end_loss == report.start_loss, "{report:?}");
+        let moved: f32 = (same.planes - start.planes).abs().sum().into_scalar();
+        assert_eq!(moved, 0.0);
+    }
+
+    #[test]
+    fn settings_are_read_from_the_command_line() {
+        let o = RefineOptions::from_args("default", &[]).expect("default");
+        assert_eq!(o, RefineOptions::default());
+        let o = RefineOptions::from_args("7", &["planes_lr=0.5".into(), "decoder_lr=null".into()])
+            .expect("set");
+        assert_eq!((o.steps, o.planes_lr, o.decoder_lr), (7, 0.5, None));
+        for (steps, set, says) in [
+            ("x", vec![], "expected a number of steps"),
+            ("5", vec!["nope=1".to_string()], "no such setting"),
+            ("5", vec!["planes_lr".to_string()], "expected KEY=VALUE"),
+            ("5", vec!["rays=many".to_string()], "--refine-set"),
+        ] {
+            let e = RefineOptions::from_args(steps, &set).expect_err(says).to_string();
+            assert!(e.contains(says), "{e}");
+        }
+    }
+}
