@@ -42,13 +42,13 @@ for sample in "$work"/data-test/*/ "$work"/data-test-large/*/; do
 done
 resume() { if [ -f "$1/checkpoint/state.json" ]; then echo --resume; fi; }
 # Across sessions: the committed state of the articulated run
-# (weights/tiny/resume: parameters with their ids, optimizer, step and RNG,
+# (weights/tiny-run/resume: parameters with their ids, optimizer, step and RNG,
 # the run's model.json; the decoder beside it) seeds RUN/checkpoint when the
 # run folder is new, so the run continues where the last session stopped.
-if [ ! -f "$work/articulated/checkpoint/state.json" ] && [ -f weights/tiny/resume/state.json ]; then
+if [ ! -f "$work/articulated/checkpoint/state.json" ] && [ -f weights/tiny-run/resume/state.json ]; then
   mkdir -p "$work/articulated/checkpoint"
-  cp weights/tiny/decoder.* weights/tiny/resume/* "$work/articulated/checkpoint/"
-  cp weights/tiny/training-metrics.jsonl "$work/articulated/metrics.jsonl"
+  cp weights/tiny/decoder.* weights/tiny-run/resume/* "$work/articulated/checkpoint/"
+  cp weights/tiny-run/training-metrics.jsonl "$work/articulated/metrics.jsonl"
 fi
 # Pre-training, unless the articulated stage (which starts from it) is under way.
 if [ ! -f "$work/articulated/checkpoint/state.json" ]; then
@@ -78,7 +78,7 @@ articulated --steps 12000 --stop-at "${ART_STOP:-12000}" --loss-weights bbox=8,m
 # the upper-limit output added) and a readout block (articulation tokens
 # querying the image tokens, once per state on that state's views alone)
 # trained on them; every 10th training object held out picks the epoch.
-# (When the run folder was seeded from weights/tiny/resume, the articulated
+# (When the run folder was seeded from weights/tiny-run/resume, the articulated
 # calls above had no step left to run and only exported its weights.)
 "$art" refit --weights "$work/articulated/checkpoint" --data "$work/data-train" \
   --per-state --epochs 40 -o "$work/refit"

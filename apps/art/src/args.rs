@@ -38,3 +38,118 @@ pub fn positive(text: &str) -> Result<f64, String> {
         Err(e) => Err(format!("not a number: {e}")),
     }
 }
+
+/// `--preset`: a model preset (`art_model::ModelConfig::preset`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Preset {
+    Tiny,
+    Small,
+    Paper,
+}
+
+impl Preset {
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Tiny => "tiny",
+            Preset::Small => "small",
+            Preset::Paper => "paper",
+        }
+    }
+
+    pub fn config(self) -> art_model::ModelConfig {
+        match self {
+            Preset::Tiny => art_model::ModelConfig::tiny(),
+            Preset::Small => art_model::ModelConfig::small(),
+            Preset::Paper => art_model::ModelConfig::paper(),
+        }
+    }
+}
+
+/// `--stage` of `art train`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Static objects: rendering and box losses.
+    Pretrain,
+    /// All losses.
+    Articulated,
+}
+
+impl From<Stage> for art_train::train::Stage {
+    fn from(s: Stage) -> Self {
+        match s {
+            Stage::Pretrain => art_train::train::Stage::Pretrain,
+            Stage::Articulated => art_train::train::Stage::Articulated,
+        }
+    }
+}
+
+/// `--device`: where training runs.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Device {
+    /// burn's flex CPU backend.
+    Cpu,
+    /// The GPU, through wgpu (a build with `--features wgpu`).
+    Wgpu,
+}
+
+impl Device {
+    pub fn open(self) -> Result<burn::tensor::Device, art_model::ModelError> {
+        art_model::device_by_name(match self {
+            Device::Cpu => "cpu",
+            Device::Wgpu => "wgpu",
+        })
+    }
+}
+
+/// `--split` of `art generate`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Split {
+    Train,
+    Val,
+    Test,
+}
+
+impl From<Split> for art_data::dataset::Split {
+    fn from(s: Split) -> Self {
+        match s {
+            Split::Train => art_data::dataset::Split::Train,
+            Split::Val => art_data::dataset::Split::Val,
+            Split::Test => art_data::dataset::Split::Test,
+        }
+    }
+}
+
+/// `--category`: one category, or (for `art generate`) `all` the
+/// articulated ones.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Category {
+    /// Every articulated category.
+    All,
+    Laptop,
+    Dishwasher,
+    Fridge,
+    DrawerCabinet,
+    Bucket,
+    Microwave,
+    Storage,
+    /// Objects without joints (pre-training).
+    Static,
+}
+
+impl Category {
+    /// The categories it names.
+    pub fn categories(self) -> Vec<art_data::Category> {
+        use art_data::Category as C;
+        match self {
+            Category::All => C::ARTICULATED.to_vec(),
+            Category::Laptop => vec![C::Laptop],
+            Category::Dishwasher => vec![C::Dishwasher],
+            Category::Fridge => vec![C::Fridge],
+            Category::DrawerCabinet => vec![C::DrawerCabinet],
+            Category::Bucket => vec![C::Bucket],
+            Category::Microwave => vec![C::Microwave],
+            Category::Storage => vec![C::Storage],
+            Category::Static => vec![C::Static],
+        }
+    }
+}

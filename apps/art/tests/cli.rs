@@ -114,7 +114,7 @@ fn generate_and_preview_a_small_dataset() {
     let (w, h) = image_size(&sheet);
     assert!(w > 0 && h > 0);
     let err = fails(&["generate", "--category", "spaceship", "-o", s(&data)]);
-    assert!(err.contains("unknown category `spaceship`"), "{err}");
+    assert!(err.contains("spaceship") && err.contains("--category"), "{err}");
     let err = fails(&["generate", "--split", "holdout", "-o", s(&data)]);
     assert!(err.contains("--split"), "{err}");
 }

@@ -71,24 +71,6 @@ pub struct BenchOptions {
     pub eval: EvalOptions,
 }
 
-/// Every sample folder (with `transforms.json` and `gt/parts.json`)
-/// directly under `data`, sorted by name.
-pub fn sample_dirs(data: &Path) -> Result<Vec<PathBuf>, BenchError> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(data)
-        .map_err(|e| art_core::Error::io(data, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join("transforms.json").is_file() && p.join("gt/parts.json").is_file())
-        .collect();
-    dirs.sort();
-    if dirs.is_empty() {
-        return Err(BenchError::Input {
-            path: data.to_path_buf(),
-            message: "no dataset samples (folders with transforms.json and gt/parts.json)".into(),
-        });
-    }
-    Ok(dirs)
-}
-
 /// Reconstructs each sample into `recon_root/<sample>/` (and, refined,
 /// into `recon_root/../recon-refined/<sample>/` when `opts.recon.refine` is
 /// set), evaluates it and the baseline; `progress` is called once per finished sample with its

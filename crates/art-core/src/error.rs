@@ -40,6 +40,9 @@ pub enum Error {
     /// An OBJ file could not be parsed.
     #[error("{path}: invalid OBJ: {message}")]
     Obj { path: PathBuf, message: String },
+    /// A dataset folder holds no sample folders.
+    #[error("{path}: no dataset samples (folders with transforms.json and gt/parts.json)")]
+    NoSamples { path: PathBuf },
     /// An object is inconsistent (checked before anything is written).
     #[error("invalid object: {0}")]
     Invalid(String),

@@ -105,6 +105,22 @@ pub enum Outcome {
     Skipped,
 }
 
+/// Every sample folder (with `transforms.json` and `gt/parts.json`)
+/// directly under `data`, sorted by name; an error naming `data` when there
+/// is none (what training, refits and benchmarks read).
+pub fn sample_dirs(data: &Path) -> Result<Vec<PathBuf>, art_core::Error> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(data)
+        .map_err(|e| art_core::Error::io(data, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("transforms.json").is_file() && p.join("gt/parts.json").is_file())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        return Err(art_core::Error::NoSamples { path: data.to_path_buf() });
+    }
+    Ok(dirs)
+}
+
 /// Whether `dir` holds a whole sample: the marker its atomic write put in
 /// last ([`art_core::atomic::OUTPUT_MARKER`]), and every file its captures
 /// (inputs, `novel/`, `supervise/`) and its ground truth name. A sample that

@@ -5,7 +5,6 @@
 //! (slot k ↔ part k by the part order rule; prismatic pivot target = box
 //! centre; dynamics as the network's normalised S).
 
-use crate::error::TrainError;
 use art_core::camera::Camera;
 use art_core::formats::capture::Capture;
 use art_core::formats::parts_json::read_parts_json;
@@ -254,25 +253,7 @@ pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> 
     })
 }
 
-/// Every sample folder directly under `dataset`, sorted by name.
-pub fn sample_dirs(dataset: &Path) -> Result<Vec<PathBuf>, Error> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(dataset)
-        .map_err(|e| Error::io(dataset, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join("transforms.json").is_file() && p.join("gt/parts.json").is_file())
-        .collect();
-    dirs.sort();
-    Ok(dirs)
-}
-
-/// [`sample_dirs`] of a dataset to train on: an error when there is none.
-pub fn training_sample_dirs(dataset: &Path) -> Result<Vec<PathBuf>, TrainError> {
-    let dirs = sample_dirs(dataset)?;
-    if dirs.is_empty() {
-        return Err(TrainError::NoSamples { data: dataset.to_path_buf() });
-    }
-    Ok(dirs)
-}
+pub use art_data::dataset::sample_dirs;
 
 /// The ground-truth joint kind of each part: the renderer poses part `k`
 /// with the predicted axis and motion but the true type (teacher forcing,

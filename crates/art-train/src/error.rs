@@ -23,8 +23,6 @@ pub enum TrainError {
     #[error("{0}")]
     Invalid(String),
     /// A dataset folder holds no samples.
-    #[error("{data}: no dataset samples (folders with transforms.json and gt/parts.json)")]
-    NoSamples { data: PathBuf },
     /// A checkpoint could not be written or read, or does not fit the run.
     #[error("{path}: {message}")]
     Checkpoint { path: PathBuf, message: String },

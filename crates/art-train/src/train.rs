@@ -23,7 +23,7 @@ pub use crate::metrics::{articulation_error, StepMetrics, StepSplit};
 pub use crate::trainable::Trainable;
 
 use crate::config::adamw;
-use crate::data::{training_sample_dirs, TrainSample};
+use crate::data::{sample_dirs, TrainSample};
 use crate::loader::{picks_for_step, Prefetcher};
 use crate::metrics::{accumulate, scale, truncate_metrics, JsonlLog};
 use crate::step::{object_losses, sync};
@@ -110,7 +110,7 @@ impl Trainer {
             cfg.model = saved;
         }
         cfg.model.validate().map_err(TrainError::Invalid)?;
-        let samples = training_sample_dirs(data)?;
+        let samples = sample_dirs(data)?;
         std::fs::create_dir_all(run).map_err(|e| art_core::Error::io(run, e))?;
         // Seeded, under the process-wide initialisation lock.
         let net = Trainable::init(&cfg, &device)?;
@@ -260,7 +260,7 @@ impl Trainer {
     ) -> Result<(), TrainError> {
         let end = stop.min(self.cfg.steps);
         // A run folder seeded from committed training state (parameters
-        // with ids, optimizer, step: `weights/tiny/resume`) has no exported
+        // with ids, optimizer, step: `weights/tiny-run/resume`) has no exported
         // weights yet; export them, so that `RUN/checkpoint` is a weights
         // folder (`art refit --weights`) even when no step is left to run.
         if self.step > 0 && !self.run.join("checkpoint").join("model.safetensors").is_file() {

@@ -128,7 +128,7 @@ fn a_resumed_run_reaches_the_same_parameters() {
 
     // A run folder seeded with the committed state only (no exported
     // weights, as `scripts/train_default.sh` seeds it from
-    // `weights/tiny/resume`) exports them even with no step left to run.
+    // `weights/tiny-run/resume`) exports them even with no step left to run.
     let seeded = root.path().join("seeded").join("checkpoint");
     std::fs::create_dir_all(&seeded).expect("mkdir");
     let saved = split_dir.join("checkpoint");

@@ -64,9 +64,9 @@ pub fn run(args: Args) -> Result<()> {
 
 fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOptions>) -> Result<()> {
     use art_bench::report::{write_report, ReportInfo};
-    use art_bench::run::{run_benchmark, sample_dirs, write_metrics_jsonl, BenchOptions};
+    use art_bench::run::{run_benchmark, write_metrics_jsonl, BenchOptions};
     let started = std::time::Instant::now();
-    let mut samples = sample_dirs(&a.data)?;
+    let mut samples = art_data::dataset::sample_dirs(&a.data)?;
     if let Some(n) = a.limit {
         samples.truncate(n);
     }

@@ -22,10 +22,9 @@ pub struct Args {
     /// clock; printed, so a run can be repeated).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Category instead of the seed's pick (laptop, dishwasher, fridge,
-    /// drawer-cabinet, bucket, microwave, storage).
-    #[arg(long)]
-    pub category: Option<String>,
+    /// Category instead of the seed's pick (an articulated one).
+    #[arg(long, value_enum)]
+    pub category: Option<crate::args::Category>,
     /// Weights folder. Default: the bundled weights.
     #[arg(long)]
     pub weights: Option<PathBuf>,
@@ -80,9 +79,10 @@ fn demo(a: Args, weights_dir: &Path) -> Result<()> {
             % 100_000
     });
     let category = match &a.category {
-        Some(name) => Category::from_name(name)
-            .filter(|c| *c != Category::Static)
-            .with_context(|| format!("--category: unknown articulated category `{name}`"))?,
+        Some(c) => match c.categories()[..] {
+            [one] if one != Category::Static => one,
+            _ => anyhow::bail!("--category: the demo needs one articulated category, not `{c:?}`"),
+        },
         None => Category::ARTICULATED[(seed % Category::ARTICULATED.len() as u64) as usize],
     };
     let object_seed = (seed / Category::ARTICULATED.len() as u64) % SPLIT_SIZE;

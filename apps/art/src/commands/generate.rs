@@ -9,19 +9,18 @@ use std::path::PathBuf;
 /// Arguments of `art generate`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A category (laptop, dishwasher, fridge, drawer-cabinet, bucket,
-    /// microwave, storage, static) or `all` (every articulated category).
-    #[arg(long, default_value = "all")]
-    pub category: String,
+    /// A category, or `all` (every articulated category).
+    #[arg(long, value_enum, default_value_t = crate::args::Category::All)]
+    pub category: crate::args::Category,
     /// Objects per category.
     #[arg(long, default_value_t = 10, value_parser = crate::args::at_least_one::<u64>())]
     pub count: u64,
     /// First object seed inside the split.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Split (disjoint seed ranges): train, val or test.
-    #[arg(long, default_value = "train")]
-    pub split: String,
+    /// Split (disjoint seed ranges).
+    #[arg(long, value_enum, default_value_t = crate::args::Split::Train)]
+    pub split: crate::args::Split,
     /// Sequences (trajectories) per object.
     #[arg(long, default_value_t = 1, value_parser = crate::args::at_least_one::<u64>())]
     pub sequences: u64,
@@ -58,15 +57,8 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     use art_data::dataset::{generate, DatasetSpec, Outcome, Split};
-    use art_data::Category;
-    let categories = if args.category == "all" {
-        Category::ARTICULATED.to_vec()
-    } else {
-        vec![Category::from_name(&args.category)
-            .with_context(|| format!("--category: unknown category `{}`", args.category))?]
-    };
-    let split = Split::from_name(&args.split)
-        .with_context(|| format!("--split: expected train, val or test, got `{}`", args.split))?;
+    let categories = args.category.categories();
+    let split = Split::from(args.split);
     if args.background.len() != 3 || args.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
         bail!("--background: expected R,G,B in [0, 1], got {:?}", args.background);
     }

@@ -1,14 +1,14 @@
 //! `art model-info`: print a model preset's parameter count and forward
 //! FLOPs per component.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
 /// Arguments of `art model-info`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// paper, small or tiny.
-    #[arg(long, default_value = "tiny")]
-    pub preset: String,
+    /// Model preset.
+    #[arg(long, value_enum, default_value_t = crate::args::Preset::Tiny)]
+    pub preset: crate::args::Preset,
     /// Input views per state (for the FLOP count).
     #[arg(long, default_value_t = 4, value_parser = crate::args::at_least_one::<usize>())]
     pub views: usize,
@@ -19,8 +19,8 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let Args { preset, views, parts } = args;
-    let cfg = art_model::ModelConfig::preset(&preset)
-        .with_context(|| format!("--preset: expected paper, small or tiny, got `{preset}`"))?;
+    let cfg = preset.config();
+    let preset = preset.name();
     let model = art_model::ArtModel::new(&cfg, &art_model::default_device())?;
     println!("preset {preset}: {}² inputs, {}×{} patches, dim {}, {} heads, {} blocks, {} slots of {} tokens, planes {}×{}² ({} channels)",
         cfg.image_size, cfg.patch_size, cfg.patch_size, cfg.dim, cfg.heads, cfg.blocks, cfg.slots, cfg.tokens_per_slot(), 6, cfg.plane_resolution(), cfg.plane_channels);

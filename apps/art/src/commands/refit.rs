@@ -49,9 +49,9 @@ pub struct Args {
     /// the file is of other weights or data).
     #[arg(long)]
     pub tokens: Option<PathBuf>,
-    /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
-    #[arg(long, default_value = "cpu")]
-    pub device: String,
+    /// Where the refit runs (wgpu needs a build with `--features wgpu`).
+    #[arg(long, value_enum, default_value_t = crate::args::Device::Cpu)]
+    pub device: crate::args::Device,
     /// Output weights folder, written atomically: the model with the
     /// refitted head, the decoder, refit.json, refit.jsonl, refit.png. An
     /// existing one is replaced only if an art command wrote it (or with
@@ -76,7 +76,7 @@ pub fn run(args: Args) -> Result<()> {
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &args.loss_weights)?;
-    let device = art_model::device_by_name(&args.device)?;
+    let device = args.device.open()?;
     let bar = progress_bar(0, "{msg}");
     let epochs = cfg.epochs as u64;
     let report = refit_articulation_head(

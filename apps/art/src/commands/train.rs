@@ -3,15 +3,15 @@
 //! the validation grids.
 
 use super::common::{progress_bar, set_loss_weights};
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
 use std::path::PathBuf;
 
 /// Arguments of `art train`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Model preset: tiny, small or paper.
-    #[arg(long, default_value = "tiny")]
-    pub preset: String,
+    /// Model preset.
+    #[arg(long, value_enum, default_value_t = crate::args::Preset::Tiny)]
+    pub preset: crate::args::Preset,
     /// Dataset folder (sample folders from `art generate`).
     #[arg(long)]
     pub data: PathBuf,
@@ -22,9 +22,9 @@ pub struct Args {
     /// a run split across sessions; continue it later with --resume.
     #[arg(long)]
     pub stop_at: Option<usize>,
-    /// pretrain (static objects: rendering + box losses) or articulated (all losses).
-    #[arg(long, default_value = "articulated")]
-    pub stage: String,
+    /// Training stage.
+    #[arg(long, value_enum, default_value_t = crate::args::Stage::Articulated)]
+    pub stage: crate::args::Stage,
     /// Start from these model weights (a pre-training checkpoint's model.safetensors; the decoder.safetensors beside it is loaded too).
     #[arg(long)]
     pub init: Option<PathBuf>,
@@ -55,9 +55,9 @@ pub struct Args {
     pub loss_weights: Vec<String>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// cpu (burn's flex backend) or wgpu (GPU; needs a build with `--features wgpu`).
-    #[arg(long, default_value = "cpu")]
-    pub device: String,
+    /// Where training runs (wgpu needs a build with `--features wgpu`).
+    #[arg(long, value_enum, default_value_t = crate::args::Device::Cpu)]
+    pub device: crate::args::Device,
     /// Run folder: checkpoint/, metrics.jsonl, train.json.
     #[arg(short, long)]
     pub out: PathBuf,
@@ -77,13 +77,8 @@ pub fn run(args: Args) -> Result<()> {
 
 fn run_training(a: Args) -> Result<()> {
     use art_train::train::{Stage, TrainConfig, Trainer};
-    let model = art_model::ModelConfig::preset(&a.preset)
-        .with_context(|| format!("--preset: expected paper, small or tiny, got `{}`", a.preset))?;
-    let stage = match a.stage.as_str() {
-        "pretrain" => Stage::Pretrain,
-        "articulated" => Stage::Articulated,
-        other => bail!("--stage: expected pretrain or articulated, got `{other}`"),
-    };
+    let model = a.preset.config();
+    let stage = Stage::from(a.stage);
     let mut cfg = TrainConfig::new(model, stage, a.steps);
     cfg.batch = a.batch;
     cfg.rays_per_state = a.rays;
@@ -92,7 +87,7 @@ fn run_training(a: Args) -> Result<()> {
     cfg.checkpoint_every = a.checkpoint_every;
     cfg.val_every = a.val_every;
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
-    let device = art_model::device_by_name(&a.device)?.autodiff();
+    let device = a.device.open()?.autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;
     if let Some(v) = a.val {
         trainer.set_validation_sample(v);

@@ -62,7 +62,7 @@ mod cache;
 mod fit;
 mod readout;
 
-use crate::data::training_sample_dirs;
+use crate::data::sample_dirs;
 use crate::error::TrainError;
 use crate::losses::LossWeights;
 use crate::metrics::JsonlLog;
@@ -227,7 +227,7 @@ pub fn refit_articulation_head(
     }
     let model_path = weights.join("model.safetensors");
     let mcfg = art_model::checkpoint::load_config(&model_path)?;
-    let dirs = training_sample_dirs(data)?;
+    let dirs = sample_dirs(data)?;
     let held = holdout_mask(&dirs, cfg.holdout_every);
     if held.iter().all(|h| *h) || !held.iter().any(|h| *h) {
         return Err(TrainError::Invalid(format!(

@@ -1,0 +1,137 @@
+//! Tests of the refinement: a synthetic capture it must fit, and the
+//! command-line settings.
+
+use super::*;
+use art_core::camera::{Camera, Intrinsics};
+use art_core::Vec3;
+use art_model::Articulation;
+use art_render::FieldConfig;
+use burn::tensor::Distribution;
+
+const SIDE: usize = 16;
+
+/// One static part (the base) in a box at the origin with `planes`.
+fn output(planes: Tensor<5>, device: &Device) -> ModelOutput {
+    let t2 = |v: Vec<f32>, cols: usize| {
+        let n = v.len() / cols;
+        Tensor::<2>::from_data(TensorData::new(v, [n, cols]), device)
+    };
+    ModelOutput {
+        planes,
+        articulation: Articulation {
+            center: t2(vec![0.0; 3], 3),
+            size: t2(vec![0.8; 3], 3),
+            motion_logits: t2(vec![0.0, 1.0], 2),
+            axis: t2(vec![0.0, 0.0, 1.0], 3),
+            pivot: t2(vec![0.0; 3], 3),
+            dynamics: t2(vec![0.0], 1),
+            existence: Tensor::zeros([1], device),
+            limit: None,
+        },
+    }
+}
+
+/// The composite render of `out` from four cameras around it, as
+/// prepared views (image on white, opacity as the mask).
+fn capture(decoder: &FieldDecoder, out: &ModelOutput, device: &Device) -> Vec<PreparedView> {
+    let options = RenderOptions { samples_per_part: 32, beta: 0.02, ..Default::default() };
+    let kinds = kinds_from_logits(out.articulation.motion_logits.clone());
+    (0..4)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::FRAC_PI_2 + 0.3;
+            let eye = Vec3::new(2.5 * a.cos(), 2.5 * a.sin(), 1.0);
+            let camera = Camera::look_at(Intrinsics::from_fov(16, 16, 0.7), eye, Vec3::zeros());
+            let view = PreparedView {
+                rgb: vec![0.0; 3 * SIDE * SIDE],
+                mask: vec![0.0; SIDE * SIDE],
+                camera,
+                crop: (0.0, 0.0, SIDE as f64),
+            };
+            let picks: Vec<(usize, usize)> = (0..SIDE * SIDE).map(|i| (0, i)).collect();
+            let target = [RefineView { view: &view, state: 0 }];
+            let a = &out.articulation;
+            let parts = parts_at(
+                out.planes.clone(),
+                a.center.clone(),
+                a.size.clone(),
+                a.axis.clone(),
+                a.pivot.clone(),
+                a.dynamics.clone(),
+                &kinds,
+                0,
+            );
+            let r = render(decoder, &parts, &rays_of(&target, &picks, device), &options)
+                .expect("render");
+            let rgb: Vec<f32> = r.composite.rgb.into_data().iter::<f32>().collect();
+            let mask: Vec<f32> = r.composite.opacity.into_data().iter::<f32>().collect();
+            let n = SIDE * SIDE;
+            let rgb = (0..3).flat_map(|c| (0..n).map(move |i| (c, i))).map(|(c, i)| rgb[3 * i + c]);
+            PreparedView { rgb: rgb.collect(), mask, ..view }
+        })
+        .collect()
+}
+
+/// From a start whose planes are those of the truth plus noise, the
+/// refinement brings the render closer to the capture (the data term on
+/// the fixed rays falls by half); with no steps it keeps the start.
+#[test]
+fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
+    let device = Device::flex();
+    device.seed(3);
+    let decoder = FieldConfig { plane_channels: 4, hidden: 16, ..Default::default() }.init(&device);
+    let truth = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+    let noise = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+    let start = output(truth.clone() + noise, &device);
+    let prepared = capture(&decoder, &output(truth, &device), &device);
+    let views: Vec<RefineView> =
+        prepared.iter().map(|view| RefineView { view, state: 0 }).collect();
+    let opts = RefineOptions {
+        steps: 40,
+        rays: 256,
+        planes_lr: 0.05,
+        articulation_lr: 0.0,
+        decoder_lr: None,
+        samples_per_part: 32,
+        importance_samples: 0,
+        eikonal_weight: 0.0,
+        eval_stride: 1,
+        ..Default::default()
+    };
+    let steps = std::cell::Cell::new(0);
+    let (refined, tuned, report) =
+        refine(&decoder, &start, &views, [1.0; 3], &opts, &|done, _| steps.set(done))
+            .expect("refine");
+    assert_eq!(steps.get(), 40);
+    assert_eq!(report.losses.len(), 40);
+    assert!(tuned.is_none());
+    assert!(report.kept, "{report:?}");
+    assert!(report.end_loss < 0.5 * report.start_loss, "{report:?}");
+    assert!(report.end_psnr > report.start_psnr);
+    let moved: f32 = (refined.planes - start.planes.clone()).abs().sum().into_scalar();
+    assert!(moved > 0.0);
+
+    let none = RefineOptions { steps: 0, ..opts };
+    let (same, _, report) =
+        refine(&decoder, &start, &views, [1.0; 3], &none, &|_, _| {}).expect("refine");
+    assert!(!report.kept && report.end_loss == report.start_loss, "{report:?}");
+    let moved: f32 = (same.planes - start.planes).abs().sum().into_scalar();
+    assert_eq!(moved, 0.0);
+}
+
+#[test]
+fn settings_are_read_from_the_command_line() {
+    let o = RefineOptions::from_args("default", &[]).expect("default");
+    assert_eq!(o, RefineOptions::default());
+    let o = RefineOptions::from_args("7", &["planes_lr=0.5".into(), "decoder_lr=null".into()])
+        .expect("set");
+    assert_eq!((o.steps, o.planes_lr, o.decoder_lr), (7, 0.5, None));
+    for (steps, set, says) in [
+        ("x", vec![], "expected a number of steps"),
+        ("5", vec!["nope=1".to_string()], "no such setting"),
+        ("5", vec!["planes_lr".to_string()], "expected KEY=VALUE"),
+        ("5", vec!["rays=many".to_string()], "--refine-set"),
+    ] {
+        let e = RefineOptions::from_args(steps, &set).expect_err(says).to_string();
+        assert!(e.contains(says), "{e}");
+    }
+}
