@@ -62,6 +62,33 @@ pub enum EncodeError {
     Png(#[from] image::ImageError),
 }
 
+/// Encodes renders of one size as a looping GIF animation, `delay_ms`
+/// between frames ([`Render::rgb8`] of each, opaque).
+pub fn encode_gif(frames: &[Render], delay_ms: u32) -> Result<Vec<u8>, EncodeError> {
+    let mut bytes = vec![];
+    {
+        let mut enc = image::codecs::gif::GifEncoder::new(&mut bytes);
+        enc.set_repeat(image::codecs::gif::Repeat::Infinite)?;
+        for r in frames {
+            let rgba: Vec<u8> =
+                r.rgb8().chunks_exact(3).flat_map(|c| [c[0], c[1], c[2], 255]).collect();
+            let expected = 4 * r.width as usize * r.height as usize;
+            let got = rgba.len();
+            let img =
+                image::RgbaImage::from_raw(r.width, r.height, rgba).ok_or(EncodeError::Size {
+                    width: r.width,
+                    height: r.height,
+                    format: PngFormat::Rgba8,
+                    got,
+                    expected,
+                })?;
+            let delay = image::Delay::from_numer_denom_ms(delay_ms, 1);
+            enc.encode_frame(image::Frame::from_parts(img, 0, 0, delay))?;
+        }
+    }
+    Ok(bytes)
+}
+
 /// Encodes a row-major pixel buffer (row 0 at the top) as PNG bytes, with
 /// [`PNG_COMPRESSION`] and [`PNG_FILTER`].
 pub fn encode_png(

@@ -35,7 +35,7 @@ mod render;
 mod texture;
 
 pub use encode::{
-    encode_png, encode_png_u16, encode_png_with, EncodeError, PngFormat, DEPTH_SCALE,
+    encode_gif, encode_png, encode_png_u16, encode_png_with, EncodeError, PngFormat, DEPTH_SCALE,
     PNG_COMPRESSION, PNG_FILTER,
 };
 pub use render::{

@@ -118,6 +118,28 @@ pub struct Render {
 }
 
 impl Render {
+    /// An image made elsewhere (e.g. a volume render) as a `Render`, to be
+    /// encoded like one: `rgb` composited on `background` and its coverage
+    /// `alpha`; no depth (0: no hit) and no part index (255).
+    pub fn from_color(
+        width: u32,
+        height: u32,
+        rgb: Vec<f32>,
+        alpha: Vec<f32>,
+        background: [f32; 3],
+    ) -> Render {
+        let n = alpha.len();
+        Render {
+            width,
+            height,
+            rgb,
+            alpha,
+            depth: vec![0.0; n],
+            part: vec![BACKGROUND_PART; n],
+            background,
+        }
+    }
+
     /// Resizes to `width × height` and fills with the background.
     fn clear(&mut self, width: u32, height: u32, background: [f32; 3]) {
         let n = width as usize * height as usize;

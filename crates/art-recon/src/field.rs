@@ -193,33 +193,20 @@ pub fn render_field(
 ) -> Result<FieldImage, ReconError> {
     let k = camera.intrinsics;
     let (w, h) = (k.width as usize, k.height as usize);
-    let device = field.planes.device();
     let options = art_render::RenderOptions {
         samples_per_part: opts.samples_per_part,
         beta: opts.beta,
         background,
         ..Default::default()
     };
-    let rays: Vec<art_core::Ray> = (0..w * h)
-        .map(|i| camera.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
-        .collect();
-    let mut image = FieldImage {
+    let rays = art_render::pixel_rays(camera, w, h);
+    let r = art_render::render_on_host(&field.decoder, parts, &rays, &options, opts.chunk)?;
+    Ok(FieldImage {
         width: k.width,
         height: k.height,
-        rgb: Vec::with_capacity(3 * w * h),
-        opacity: Vec::with_capacity(w * h),
-    };
-    for chunk in rays.chunks(opts.chunk.max(1)) {
-        let r = art_render::render(
-            &field.decoder,
-            parts,
-            &art_render::Rays::from_core(chunk, &device),
-            &options,
-        )?;
-        image.rgb.extend(r.composite.rgb.into_data().iter::<f32>());
-        image.opacity.extend(r.composite.opacity.into_data().iter::<f32>());
-    }
-    Ok(image)
+        rgb: r.rgb.into_iter().flatten().collect(),
+        opacity: r.opacity,
+    })
 }
 
 #[cfg(test)]

@@ -19,6 +19,8 @@
 //! - [`composite`]: transmittance accumulation per part and the merged,
 //!   depth-sorted composite of all parts;
 //! - [`mod@render`]: the whole thing for a batch of rays, [`render()`];
+//! - [`host`]: whole images rendered in chunks and read back
+//!   ([`render_on_host`]);
 //! - `fused` (crate feature `fused`): the hexa-plane query as one CPU
 //!   operation with a hand-written backward, via burn's backend extensions.
 //!
@@ -30,6 +32,7 @@ pub mod density;
 pub mod field;
 #[cfg(feature = "fused")]
 pub mod fused;
+pub mod host;
 pub mod importance;
 pub mod kinematics;
 pub mod render;
@@ -37,6 +40,7 @@ pub mod sampling;
 
 pub use art_core::JointKind;
 pub use field::{Activation, FieldConfig, FieldDecoder};
+pub use host::{pixel_rays, render_on_host, HostRender};
 pub use render::{
     kinds_from_logits, render, render_at, CompositeRender, PartRender, PartSamples, Parts,
     PlaneSampler, Rays, Render, RenderOptions, Sampling,

@@ -8,17 +8,12 @@ use crate::data::{joint_kinds, TrainSample};
 use crate::error::TrainError;
 use crate::trainable::Trainable;
 use art_core::formats::capture::Capture;
-use art_render::{render, Parts, Rays, Sampling};
+use art_render::{pixel_rays, render_on_host, Parts, Sampling};
 use burn::module::Module;
-use burn::tensor::Tensor;
 use std::path::Path;
 
 /// Rays per renderer call (bounds memory).
 const CHUNK: usize = 4096;
-
-fn to_rows(t: Tensor<3>) -> Vec<f32> {
-    t.into_data().iter::<f32>().collect()
-}
 
 /// Renders the grid of `sample` with the network as it is at `step` and
 /// writes it to `path` (PNG, atomically).
@@ -32,7 +27,6 @@ pub fn write_validation_grid(
     let net = net.valid();
     let p = sample.parts;
     let out = net.model.forward(&sample.views, p)?;
-    let device = net.model.slots.device();
     let options = cfg.render_options(step, sample.background, Sampling::Midpoint);
     let capture = Capture::read(&sample.dir)?;
     let states = net.model.config.states;
@@ -50,25 +44,10 @@ pub fn write_validation_grid(
         let view = &sample.supervision[frame];
         let (w, h) = (view.width, view.height);
         (tile_w, tile_h) = (w, h);
-        let rays: Vec<art_core::Ray> = (0..w * h)
-            .map(|i| view.camera.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
-            .collect();
+        let rays = pixel_rays(&view.camera, w, h);
         let parts = Parts::from_model_output(&out, t, joint_kinds(sample))?;
-        let mut part_rgb = vec![Vec::with_capacity(w * h); p];
-        let mut composite = Vec::with_capacity(w * h);
-        for chunk in rays.chunks(CHUNK) {
-            let r = render(&net.decoder, &parts, &Rays::from_core(chunk, &device), &options)?;
-            let n = chunk.len();
-            let pr = to_rows(r.parts.rgb);
-            for (k, rows) in part_rgb.iter_mut().enumerate() {
-                rows.extend((0..n).map(|i| {
-                    let o = 3 * (k * n + i);
-                    [pr[o], pr[o + 1], pr[o + 2]]
-                }));
-            }
-            let c: Vec<f32> = r.composite.rgb.into_data().iter::<f32>().collect();
-            composite.extend(c.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-        }
+        let r = render_on_host(&net.decoder, &parts, &rays, &options, CHUNK)?;
+        let (part_rgb, composite) = (r.parts_rgb, r.rgb);
         // The input image of the same frame, resized to the tile.
         let img = capture.load_image(frame)?;
         let (iw, ih) = (img.width as usize, img.height as usize);
@@ -130,29 +109,21 @@ pub fn training_view_psnr(
     let net = net.valid();
     let p = sample.parts;
     let out = net.model.forward(&sample.views, p)?;
-    let device = net.model.slots.device();
     let options = cfg.render_options(cfg.steps, sample.background, Sampling::Midpoint);
     let bg = sample.background;
     let (mut sse, mut count) = (0.0f64, 0usize);
     for view in &sample.supervision {
         let (w, h) = (view.width, view.height);
-        let rays: Vec<art_core::Ray> = (0..w * h)
-            .map(|i| view.camera.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5))
-            .collect();
+        let rays = pixel_rays(&view.camera, w, h);
         let parts = Parts::from_model_output(&out, view.state, joint_kinds(sample))?;
-        for (c, chunk) in rays.chunks(CHUNK).enumerate() {
-            let r = render(&net.decoder, &parts, &Rays::from_core(chunk, &device), &options)?;
-            let n = chunk.len();
-            let rgb = to_rows(r.parts.rgb);
-            for k in 0..p {
-                for i in 0..n {
-                    let px = view.parts[k][c * CHUNK + i];
-                    for ch in 0..3 {
-                        let truth = px[ch] * px[3] + bg[ch] * (1.0 - px[3]);
-                        let d = (rgb[3 * (k * n + i) + ch] - truth) as f64;
-                        sse += d * d;
-                        count += 1;
-                    }
+        let r = render_on_host(&net.decoder, &parts, &rays, &options, CHUNK)?;
+        for (k, rendered) in r.parts_rgb.iter().enumerate().take(p) {
+            for (px, got) in view.parts[k].iter().zip(rendered) {
+                for ch in 0..3 {
+                    let truth = px[ch] * px[3] + bg[ch] * (1.0 - px[3]);
+                    let d = (got[ch] - truth) as f64;
+                    sse += d * d;
+                    count += 1;
                 }
             }
         }

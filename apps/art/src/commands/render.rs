@@ -48,18 +48,8 @@ pub fn run(args: Args) -> Result<()> {
     let _claim = claim_output(&out, &[&object, &cameras], force)?;
     let obj = parts_json::read_parts_json(&object.join("parts.json"), !field)?;
     let per_part = per_part_values(&obj, values, state)?;
-    let cams = art_core::formats::capture::read_cameras(&cameras)?;
-    let background = {
-        let text = std::fs::read_to_string(if cameras.is_dir() {
-            cameras.join("transforms.json")
-        } else {
-            cameras.clone()
-        })?;
-        let v: serde_json::Value = serde_json::from_str(&text)?;
-        v["background"].as_array().map_or([1.0f32; 3], |b| {
-            std::array::from_fn(|k| b.get(k).and_then(|x| x.as_f64()).unwrap_or(1.0) as f32)
-        })
-    };
+    let art_core::formats::capture::CameraSet { cameras: cams, background } =
+        art_core::formats::capture::read_cameras(&cameras)?;
     let mut view =
         if field { field_views(&object, &obj, background)? } else { mesh_views(&obj, background) };
     let dir = art_core::atomic::AtomicDir::create(&out)?;
@@ -110,21 +100,12 @@ fn field_views<'a>(
         let parts = art_recon::field_parts(&field, obj, vals)
             .with_context(|| format!("{}: field and parts.json disagree", object.display()))?;
         let img = art_recon::render_field(&field, &parts, cam, background, &opts)?;
-        let n = img.opacity.len();
-        Ok(art_raster::Render {
-            width: img.width,
-            height: img.height,
-            rgb: img.rgb,
-            alpha: img.opacity,
-            depth: vec![0.0; n],
-            part: vec![art_raster::BACKGROUND_PART; n],
-            background,
-        })
+        Ok(art_raster::Render::from_color(img.width, img.height, img.rgb, img.opacity, background))
     }))
 }
 
 /// `animation.gif`: 24 frames of `frame(values)`, every joint going from its
-/// first to its last state value and back.
+/// first to its last state value and back, 80 ms apart.
 fn write_gif(
     path: &Path,
     obj: &art_core::ArticulatedObject,
@@ -132,28 +113,22 @@ fn write_gif(
 ) -> Result<()> {
     let t = obj.state_count().max(1);
     let frames = 24usize;
-    let file = std::fs::File::create(path)?;
-    let mut enc = image::codecs::gif::GifEncoder::new(file);
-    enc.set_repeat(image::codecs::gif::Repeat::Infinite)?;
-    for f in 0..frames {
-        // closed → open → closed
-        let a = if f < frames / 2 {
-            f as f64 / (frames / 2 - 1) as f64
-        } else {
-            (frames - 1 - f) as f64 / (frames / 2 - 1) as f64
-        };
-        let vals: Vec<f64> =
-            obj.parts.iter().map(|p| p.values[0] + (p.values[t - 1] - p.values[0]) * a).collect();
-        let r = frame(&vals)?;
-        let rgba: Vec<u8> =
-            r.rgb8().chunks_exact(3).flat_map(|c| [c[0], c[1], c[2], 255]).collect();
-        let img = image::RgbaImage::from_raw(r.width, r.height, rgba).context("frame buffer")?;
-        enc.encode_frame(image::Frame::from_parts(
-            img,
-            0,
-            0,
-            image::Delay::from_numer_denom_ms(80, 1),
-        ))?;
-    }
+    let renders = (0..frames)
+        .map(|f| {
+            // closed → open → closed
+            let a = if f < frames / 2 {
+                f as f64 / (frames / 2 - 1) as f64
+            } else {
+                (frames - 1 - f) as f64 / (frames / 2 - 1) as f64
+            };
+            let vals: Vec<f64> = obj
+                .parts
+                .iter()
+                .map(|p| p.values[0] + (p.values[t - 1] - p.values[0]) * a)
+                .collect();
+            frame(&vals)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    std::fs::write(path, art_raster::encode_gif(&renders, 80)?)?;
     Ok(())
 }

@@ -184,15 +184,7 @@ impl Capture {
                 ))
             }
         };
-        let background = match file.background {
-            None => [1.0; 3],
-            Some(b) if b.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)) => {
-                b.map(|v| v as f32)
-            }
-            Some(b) => {
-                return Err(bad("background".into(), format!("must be RGB in [0, 1], got {b:?}")))
-            }
-        };
+        let background = checked_background(&file, json)?;
         let resolve = |i: usize, field: &str, rel: &str| -> Result<PathBuf> {
             let p = root.join(rel);
             if p.is_file() {
@@ -374,15 +366,40 @@ fn frame_camera(file: &TransformsFile, i: usize, json: &Path) -> Result<(Camera,
     ))
 }
 
-/// Only the cameras and states of a `transforms.json` (for rendering from
-/// any cameras: the images it names need not exist).
-pub fn read_cameras(path: &Path) -> Result<Vec<(Camera, usize)>> {
+/// The `background` of a `transforms.json` (white when absent), checked.
+fn checked_background(file: &TransformsFile, json: &Path) -> Result<[f32; 3]> {
+    match file.background {
+        None => Ok([1.0; 3]),
+        Some(b) if b.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)) => {
+            Ok(b.map(|v| v as f32))
+        }
+        Some(b) => {
+            Err(Error::field(json, "background", format!("must be RGB in [0, 1], got {b:?}")))
+        }
+    }
+}
+
+/// The cameras of a `transforms.json` and its background (for rendering
+/// from any cameras: the images it names need not exist).
+#[derive(Debug, Clone)]
+pub struct CameraSet {
+    /// Each frame's camera and state.
+    pub cameras: Vec<(Camera, usize)>,
+    /// `background` (white when absent).
+    pub background: [f32; 3],
+}
+
+/// Only the cameras, states and background of a `transforms.json` (a file,
+/// or a folder holding one).
+pub fn read_cameras(path: &Path) -> Result<CameraSet> {
     let json = if path.is_dir() { path.join("transforms.json") } else { path.to_path_buf() };
     let file: TransformsFile = read_json_fields(&json)?;
     if file.frames.is_empty() {
         return Err(Error::field(&json, "frames", "needs at least one frame"));
     }
-    (0..file.frames.len()).map(|i| frame_camera(&file, i, &json)).collect()
+    let cameras =
+        (0..file.frames.len()).map(|i| frame_camera(&file, i, &json)).collect::<Result<_>>()?;
+    Ok(CameraSet { cameras, background: checked_background(&file, &json)? })
 }
 
 fn check_size(image: &Path, w: u32, h: u32, json: &Path, field: &str) -> Result<()> {
