@@ -15,20 +15,8 @@ use art_data::Category;
 use art_recon::{load_weights, reconstruct, ReconOptions, RefineOptions};
 use std::path::PathBuf;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-fn arg(name: &str) -> Option<usize> {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok())
-}
+mod common;
+use common::{arg, median};
 
 fn main() {
     let runs = arg("--runs").unwrap_or(3).max(1);

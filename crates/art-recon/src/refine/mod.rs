@@ -252,6 +252,21 @@ fn parts_at(
     }
 }
 
+/// The parts of a (plain or fitted) model output at state `t`.
+fn output_parts(out: &ModelOutput, kinds: &[Option<JointKind>], t: usize) -> Parts {
+    let a = &out.articulation;
+    parts_at(
+        out.planes.clone(),
+        a.center.clone(),
+        a.size.clone(),
+        a.axis.clone(),
+        a.pivot.clone(),
+        a.dynamics.clone(),
+        kinds,
+        t,
+    )
+}
+
 /// Targets of a list of (view, pixel) picks of one state, as tensors:
 /// RGB `[N, 3]` and mask `[N]`.
 fn targets(
@@ -285,20 +300,10 @@ fn measure(
     device: &Device,
 ) -> Result<(f64, f64), ReconError> {
     const CHUNK: usize = 2048;
-    let a = &out.articulation;
     let (mut rgb_sse, mut mask_sse, mut count) = (0.0f64, 0.0f64, 0usize);
     for (t, picks) in fixed.iter().enumerate() {
         for chunk in picks.chunks(CHUNK) {
-            let parts = parts_at(
-                out.planes.clone(),
-                a.center.clone(),
-                a.size.clone(),
-                a.axis.clone(),
-                a.pivot.clone(),
-                a.dynamics.clone(),
-                kinds,
-                t,
-            );
+            let parts = output_parts(out, kinds, t);
             let r = render(decoder, &parts, &rays_of(views, chunk, device), options)?;
             let (rgb, mask) = targets(views, chunk, device);
             rgb_sse += (r.composite.rgb - rgb).square().sum().into_scalar::<f32>() as f64 / 3.0;

@@ -49,17 +49,7 @@ fn capture(decoder: &FieldDecoder, out: &ModelOutput, device: &Device) -> Vec<Pr
             };
             let picks: Vec<(usize, usize)> = (0..SIDE * SIDE).map(|i| (0, i)).collect();
             let target = [RefineView { view: &view, state: 0 }];
-            let a = &out.articulation;
-            let parts = parts_at(
-                out.planes.clone(),
-                a.center.clone(),
-                a.size.clone(),
-                a.axis.clone(),
-                a.pivot.clone(),
-                a.dynamics.clone(),
-                &kinds,
-                0,
-            );
+            let parts = output_parts(out, &kinds, 0);
             let r = render(decoder, &parts, &rays_of(&target, &picks, device), &options)
                 .expect("render");
             let rgb: Vec<f32> = r.composite.rgb.into_data().iter::<f32>().collect();
