@@ -86,7 +86,7 @@ pub fn run_benchmark(
 ) -> Result<Vec<Result<Record, Failure>>, BenchError> {
     std::fs::create_dir_all(recon_root).map_err(|e| art_core::Error::io(recon_root, e))?;
     if opts.recon.refine.is_some() {
-        let refined = recon_root.with_file_name(refined_folder(recon_root));
+        let refined = refined_root(recon_root);
         std::fs::create_dir_all(&refined).map_err(|e| art_core::Error::io(&refined, e))?;
     }
     Ok(samples
@@ -132,10 +132,12 @@ fn one_sample(
     let out = reconstruct_into(dir, weights, &plain, &recon_root.join(&name))?;
     let refined_out = match &opts.recon.refine {
         None => None,
-        Some(_) => {
-            let root = recon_root.with_file_name(refined_folder(recon_root));
-            Some(reconstruct_into(dir, weights, &opts.recon, &root.join(&name))?)
-        }
+        Some(_) => Some(reconstruct_into(
+            dir,
+            weights,
+            &opts.recon,
+            &refined_root(recon_root).join(&name),
+        )?),
     };
 
     // The truth and the novel views, read once for the model and the baseline.
@@ -166,9 +168,9 @@ fn one_sample(
 
 /// The refined reconstructions' folder beside `recon_root`: its name with
 /// `-refined` (`recon` → `recon-refined`).
-fn refined_folder(recon_root: &Path) -> String {
+fn refined_root(recon_root: &Path) -> PathBuf {
     let name = recon_root.file_name().map_or_else(|| "recon".into(), |n| n.to_string_lossy());
-    format!("{name}-refined")
+    recon_root.with_file_name(format!("{name}-refined"))
 }
 
 /// Reconstructs the sample at `dir` into `out` (replacing it).

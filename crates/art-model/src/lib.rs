@@ -15,6 +15,7 @@ pub mod dino;
 pub mod flops;
 pub mod heads;
 pub mod model;
+pub mod schedule;
 pub mod tokens;
 pub mod transformer;
 

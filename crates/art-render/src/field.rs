@@ -355,6 +355,14 @@ pub fn query_hexaplanes_grid_sample(planes: Tensor<5>, x_hat: Tensor<3>) -> Tens
     f.permute([0, 3, 1, 2]).reshape([p, m, 3 * c])
 }
 
+/// Points per part of the eikonal term, drawn uniformly in its box, in
+/// training and in `--refine`.
+pub const EIKONAL_POINTS: usize = 256;
+
+/// Central-difference step of the eikonal term's gradient (object units):
+/// about a third of a texel of a 32² plane over a unit box.
+pub const EIKONAL_STEP: f64 = 0.01;
+
 /// The eikonal loss (beyond the paper; IDR, NeuS): `mean (‖∇s(x)‖ − 1)²`
 /// over `points_per_part` points drawn uniformly in each part's box
 /// (`center`, `size` `[P, 3]`, taken as constants: the term shapes the

@@ -23,9 +23,8 @@ pub fn pixel_rays(
 /// A [`render`] read back to the host, one entry per ray.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct HostRender {
-    /// Each part alone: colour on the background `[P][N]` and opacity.
+    /// Each part alone: colour on the background `[P][N]`.
     pub parts_rgb: Vec<Vec<[f32; 3]>>,
-    pub parts_opacity: Vec<Vec<f32>>,
     /// The composite of all parts: colour on the background `[N]` and
     /// opacity.
     pub rgb: Vec<[f32; 3]>,
@@ -46,7 +45,6 @@ pub fn render_on_host(
     let n = rays.len();
     let mut out = HostRender {
         parts_rgb: vec![Vec::with_capacity(n); p],
-        parts_opacity: vec![Vec::with_capacity(n); p],
         rgb: Vec::with_capacity(n),
         opacity: Vec::with_capacity(n),
     };
@@ -56,10 +54,8 @@ pub fn render_on_host(
         let r = render(decoder, parts, &Rays::from_core(rays, &device), options)?;
         let m = rays.len();
         let parts_rgb = triples(r.parts.rgb.into_data().iter::<f32>().collect());
-        let parts_opacity: Vec<f32> = r.parts.opacity.into_data().iter::<f32>().collect();
-        for k in 0..p {
-            out.parts_rgb[k].extend_from_slice(&parts_rgb[k * m..(k + 1) * m]);
-            out.parts_opacity[k].extend_from_slice(&parts_opacity[k * m..(k + 1) * m]);
+        for (k, rows) in out.parts_rgb.iter_mut().enumerate() {
+            rows.extend_from_slice(&parts_rgb[k * m..(k + 1) * m]);
         }
         out.rgb.extend(triples(r.composite.rgb.into_data().iter::<f32>().collect()));
         out.opacity.extend(r.composite.opacity.into_data().iter::<f32>());

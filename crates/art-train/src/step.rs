@@ -9,17 +9,11 @@ use crate::error::TrainError;
 use crate::losses::{articulation_losses, existence_loss};
 use crate::metrics::{articulation_error, StepMetrics, StepSplit};
 use crate::trainable::Trainable;
+use art_render::field::{EIKONAL_POINTS, EIKONAL_STEP};
 use art_render::{render, Parts, Rays, RenderOptions};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-
-/// Points per part and step of the eikonal term, uniform in the box.
-const EIKONAL_POINTS: usize = 256;
-
-/// Central-difference step of the eikonal term's gradient (object units):
-/// about a third of a texel of a 32² plane over a unit box.
-const EIKONAL_STEP: f64 = 0.01;
 
 /// Rays and per-part targets of one state of one object.
 struct RayBatch {

@@ -29,8 +29,9 @@
 
 use crate::ReconError;
 use art_data::preprocess::PreparedView;
+use art_model::schedule::{CosineForm, WarmupCosine};
 use art_model::ModelOutput;
-use art_render::field::eikonal_loss;
+use art_render::field::{eikonal_loss, EIKONAL_POINTS, EIKONAL_STEP};
 use art_render::{kinds_from_logits, render, FieldDecoder, JointKind, Parts, Rays, RenderOptions};
 use burn::module::{Module, Param};
 use burn::optim::{AdamConfig, GradientsParams};
@@ -222,11 +223,6 @@ struct PoseParams {
 /// Smallest box side (object units) while fitting.
 const MIN_SIZE: f64 = 1e-3;
 
-/// Points per part of the eikonal term and its central-difference step, as
-/// in training.
-const EIKONAL_POINTS: usize = 256;
-const EIKONAL_STEP: f64 = 0.01;
-
 /// The parts at state `t` from fitted values (sizes kept positive, values
 /// in `[-1, 1]`).
 #[allow(clippy::too_many_arguments)]
@@ -302,8 +298,8 @@ fn measure(
     const CHUNK: usize = 2048;
     let (mut rgb_sse, mut mask_sse, mut count) = (0.0f64, 0.0f64, 0usize);
     for (t, picks) in fixed.iter().enumerate() {
+        let parts = output_parts(out, kinds, t);
         for chunk in picks.chunks(CHUNK) {
-            let parts = output_parts(out, kinds, t);
             let r = render(decoder, &parts, &rays_of(views, chunk, device), options)?;
             let (rgb, mask) = targets(views, chunk, device);
             rgb_sse += (r.composite.rgb - rgb).square().sum().into_scalar::<f32>() as f64 / 3.0;
@@ -320,12 +316,14 @@ fn measure(
 /// every texel by about the full rate, whatever its gradient), then a cosine
 /// decay to a tenth.
 pub fn lr_factor(step: usize, steps: usize) -> f64 {
-    let warmup = (steps / 10).max(1);
-    if step < warmup {
-        return (step + 1) as f64 / warmup as f64;
+    WarmupCosine {
+        peak: 1.0,
+        floor: 0.1,
+        warmup: (steps / 10).max(1),
+        steps,
+        form: CosineForm::Scale,
     }
-    let p = (step - warmup) as f64 / (steps - warmup).max(1) as f64;
-    0.1 + 0.9 * 0.5 * (1.0 + (std::f64::consts::PI * p.min(1.0)).cos())
+    .at(step)
 }
 
 fn psnr(mse: f64) -> f64 {
@@ -367,8 +365,9 @@ fn param<const D: usize>(t: &Tensor<D>, ad: &Device) -> Param<Tensor<D>> {
     Param::from_tensor(Tensor::from_data(t.clone().into_data(), ad).require_grad())
 }
 
-/// A fitted value back on the plain device.
-fn plain<const D: usize>(t: Tensor<D>, device: &Device) -> Tensor<D> {
+/// A tensor's values on another device (the fitted values back on the
+/// plain one, the prediction onto the autodiff one as a constant).
+fn to_device<const D: usize>(t: Tensor<D>, device: &Device) -> Tensor<D> {
     Tensor::from_data(t.into_data(), device)
 }
 
@@ -450,12 +449,12 @@ pub fn refine(
     };
     let adam = || AdamConfig::new().with_beta_2(0.99).init();
     let (mut planes_opt, mut pose_opt, mut dec_opt) = (adam(), adam(), adam());
-    let center0 = plain(a.center.clone(), &ad);
-    let size0 = plain(a.size.clone(), &ad);
+    let center0 = to_device(a.center.clone(), &ad);
+    let size0 = to_device(a.size.clone(), &ad);
+    let n_fg = (opts.foreground.clamp(0.0, 1.0) * opts.rays as f64).round() as usize;
     let mut losses = Vec::with_capacity(opts.steps);
     for step in 0..opts.steps {
         let clock = Instant::now();
-        let n_fg = (opts.foreground.clamp(0.0, 1.0) * opts.rays as f64).round() as usize;
         let mut picks = vec![vec![]; states];
         for i in 0..opts.rays {
             let v = rng.random_range(0..views.len());
@@ -545,13 +544,13 @@ pub fn refine(
     }
 
     let mut refined = out.clone();
-    refined.planes = plain(planes.planes.val(), &device);
+    refined.planes = to_device(planes.planes.val(), &device);
     let r = &mut refined.articulation;
-    r.center = plain(pose.center.val(), &device);
-    r.size = plain(pose.size.val(), &device).clamp_min(MIN_SIZE);
-    r.axis = plain(pose.axis.val(), &device);
-    r.pivot = plain(pose.pivot.val(), &device);
-    r.dynamics = plain(pose.dynamics.val(), &device).clamp(-1.0, 1.0);
+    r.center = to_device(pose.center.val(), &device);
+    r.size = to_device(pose.size.val(), &device).clamp_min(MIN_SIZE);
+    r.axis = to_device(pose.axis.val(), &device);
+    r.pivot = to_device(pose.pivot.val(), &device);
+    r.dynamics = to_device(pose.dynamics.val(), &device).clamp(-1.0, 1.0);
     let tuned = tune_decoder.then(|| dec.valid());
     let eval_decoder = tuned.as_ref().unwrap_or(decoder);
     let clock = Instant::now();

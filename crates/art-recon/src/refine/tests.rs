@@ -125,3 +125,21 @@ fn settings_are_read_from_the_command_line() {
         assert!(e.contains(says), "{e}");
     }
 }
+
+/// The schedule is the shared warm-up + cosine, with the values the
+/// refinement was measured with (its former closed form), bit for bit.
+#[test]
+fn the_schedule_keeps_its_values() {
+    for steps in [1usize, 7, 50, 75, 200] {
+        let warmup = (steps / 10).max(1);
+        for step in 0..steps + 3 {
+            let old = if step < warmup {
+                (step + 1) as f64 / warmup as f64
+            } else {
+                let p = (step - warmup) as f64 / (steps - warmup).max(1) as f64;
+                0.1 + 0.9 * 0.5 * (1.0 + (std::f64::consts::PI * p.min(1.0)).cos())
+            };
+            assert_eq!(lr_factor(step, steps).to_bits(), old.to_bits(), "{step}/{steps}");
+        }
+    }
+}
