@@ -215,9 +215,7 @@ fn damaged_weights_and_empty_captures_are_errors_before_any_output() {
     copy_dir(&bundled_weights(), &w);
     let json_path = w.join("model.json");
     let json = std::fs::read_to_string(&json_path).expect("model.json");
-    let edited = json
-        .replace("\"articulation_readout\": true", "\"articulation_readout\": false")
-        .replace("\"readout_per_state\": true", "\"readout_per_state\": false");
+    let edited = json.replace("\"readout\": \"per_state\"", "\"readout\": \"none\"");
     assert_ne!(json, edited, "the bundled weights have the readout");
     std::fs::write(&json_path, edited).expect("write");
     let err = fails(d, &["reconstruct", cs, "--weights", "w", "-o", "rec"]);

@@ -186,13 +186,30 @@ impl Lpips {
     /// carries inside itself), else the committed
     /// `crates/art-lpips/weights/lpips_alex.safetensors`, found through this
     /// crate's source folder (valid where the repository is checked out).
+    ///
+    /// The source folder is the one this crate was compiled in. Cargo keys
+    /// a workspace's crates by their place in it, not by its absolute path,
+    /// so a second checkout that shares the target folder (CI's clean
+    /// clones do) can reuse an artifact compiled in the first: when the
+    /// compiled-in file is gone, the file is looked for in the checkout of
+    /// the running test (cargo sets `CARGO_MANIFEST_DIR` for it at run time)
+    /// and the folders above it.
     pub fn default_weights_path() -> PathBuf {
-        match DEFAULT_WEIGHTS.get() {
-            Some(p) => p.clone(),
-            None => {
-                Path::new(env!("CARGO_MANIFEST_DIR")).join("weights").join("lpips_alex.safetensors")
-            }
+        if let Some(p) = DEFAULT_WEIGHTS.get() {
+            return p.clone();
         }
+        let file = Path::new("weights").join("lpips_alex.safetensors");
+        let compiled_in = Path::new(env!("CARGO_MANIFEST_DIR")).join(&file);
+        if compiled_in.is_file() {
+            return compiled_in;
+        }
+        let in_running_checkout = std::env::var_os("CARGO_MANIFEST_DIR").and_then(|dir| {
+            Path::new(&dir)
+                .ancestors()
+                .map(|a| a.join("crates").join("art-lpips").join(&file))
+                .find(|p| p.is_file())
+        });
+        in_running_checkout.unwrap_or(compiled_in)
     }
 
     /// Makes `path` the default weights of this process (the first call

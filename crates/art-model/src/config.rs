@@ -18,6 +18,32 @@ pub enum CrossDirection {
     ImageQueries,
 }
 
+/// Beyond the paper: a way back to the images for the articulation head,
+/// which the tokens of a small model trained briefly carry too little of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Readout {
+    /// The head reads each part's articulation token as the transformer
+    /// leaves it (the paper).
+    #[default]
+    None,
+    /// One more cross-attention block after the final norm, in which each
+    /// part's articulation token queries **each state's** image tokens on
+    /// their own, and the head runs once per state
+    /// ([`crate::model::combine_state_outputs`]): state `t`'s dynamics `S_t`
+    /// come from the readout of state `t`'s views alone, every other output
+    /// is the mean over the states ([`crate::ArtModel::read_out`]). A model
+    /// whose tokens pool all views at once can (and the bundled joint run
+    /// did) learn one value per state index whatever the images show; here
+    /// the value of a state is a function of that state's images by
+    /// construction. `art refit --per-state` adds the block as a copy of
+    /// the last one with its residual outputs zeroed (an identity) and
+    /// trains it with the head. (A readout over all states' tokens at once,
+    /// session 5's first version, sharpened the boxes but not the motion
+    /// types; it was superseded by this one and removed.)
+    PerState,
+}
+
 /// One transformer block's kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -34,7 +60,11 @@ pub enum BlockKind {
 pub const DYNAMICS_COLUMN: usize = 14;
 
 /// Every size of the network. Defaults are the `tiny` preset.
+///
+/// Read through [`migrate_legacy_keys`], so that files written before
+/// `readout` was one field still load.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(remote = "Self")]
 pub struct ModelConfig {
     /// Preset name this was made from (informational).
     pub preset: String,
@@ -86,28 +116,62 @@ pub struct ModelConfig {
     /// the presets; `art refit` adds it (the bundled weights learn it there).
     #[serde(default)]
     pub limit_output: bool,
-    /// Beyond the paper: one more cross-attention block after the final
-    /// norm, in which each part's articulation token alone queries the final
-    /// image tokens before the articulation head reads it
-    /// ([`crate::ArtModel::read_out`]): a way back to the images for the
-    /// articulation, which the tokens of a small model trained briefly carry
-    /// too little of (on the bundled run it sharpened the boxes, not the
-    /// motion types); the planes do not pass through it. Off in the presets;
-    /// `art refit --readout` adds it as a copy of the last block with its
-    /// residual outputs zeroed (an identity) and trains it with the head.
+    /// Beyond the paper: the articulation head's way back to the images
+    /// ([`Readout`]). `Readout::None` in the presets; `art refit
+    /// --per-state` adds it.
     #[serde(default)]
-    pub articulation_readout: bool,
-    /// Beyond the paper, with `articulation_readout`: the readout attends to
-    /// each state's image tokens on their own, and the head runs once per
-    /// state ([`crate::model::combine_state_outputs`]): state `t`'s dynamics
-    /// `S_t` come from the readout of state `t`'s views alone, every other
-    /// output is the mean over the states. A model whose tokens pool all
-    /// views at once can (and the bundled joint run did) learn one value
-    /// per state index whatever the images show; here the value of a state
-    /// is a function of that state's images by construction. Off in the
-    /// presets; `art refit --readout --per-state` adds it.
-    #[serde(default)]
-    pub readout_per_state: bool,
+    pub readout: Readout,
+}
+
+impl Serialize for ModelConfig {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        // The derived (remote = "Self") form.
+        ModelConfig::serialize(self, serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for ModelConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut value = serde_json::Value::deserialize(deserializer)?;
+        migrate_legacy_keys(&mut value).map_err(D::Error::custom)?;
+        ModelConfig::deserialize(value).map_err(D::Error::custom)
+    }
+}
+
+/// Configs written before `readout` was one field (sessions 5–18) say
+/// `articulation_readout` and `readout_per_state` (two booleans): both true
+/// is [`Readout::PerState`], neither is [`Readout::None`]; the readout over
+/// all states at once (`articulation_readout` alone) was removed, and says
+/// so. The old keys are taken out, so an old file reads as the new one.
+pub fn migrate_legacy_keys(value: &mut serde_json::Value) -> Result<(), String> {
+    let Some(map) = value.as_object_mut() else { return Ok(()) };
+    let mut flag = |key: &str| -> Result<Option<bool>, String> {
+        match map.remove(key) {
+            None => Ok(None),
+            Some(serde_json::Value::Bool(b)) => Ok(Some(b)),
+            Some(other) => Err(format!("{key}: expected true or false, found {other}")),
+        }
+    };
+    let (shared, per_state) = (flag("articulation_readout")?, flag("readout_per_state")?);
+    let legacy = match (shared.unwrap_or(false), per_state.unwrap_or(false)) {
+        _ if shared.is_none() && per_state.is_none() => return Ok(()),
+        (true, true) => Readout::PerState,
+        (false, false) => Readout::None,
+        (true, false) => {
+            return Err("articulation_readout without readout_per_state: the readout over all \
+                        states at once was removed; refit these weights with `art refit \
+                        --per-state`"
+                .into());
+        }
+        (false, true) => return Err("readout_per_state needs articulation_readout".into()),
+    };
+    if map.contains_key("readout") {
+        return Err("both readout and the older articulation_readout / readout_per_state".into());
+    }
+    let legacy = serde_json::to_value(legacy).map_err(|e| e.to_string())?;
+    map.insert("readout".into(), legacy);
+    Ok(())
 }
 
 impl Default for ModelConfig {
@@ -146,8 +210,7 @@ impl ModelConfig {
             radius: 1.0,
             dino_features: 0,
             limit_output: false,
-            articulation_readout: false,
-            readout_per_state: false,
+            readout: Readout::None,
         }
     }
 
@@ -251,9 +314,6 @@ impl ModelConfig {
                 self.image_size, self.patch_size
             ));
         }
-        if self.readout_per_state && !self.articulation_readout {
-            return Err("readout_per_state needs articulation_readout".into());
-        }
         if !self.dim.is_multiple_of(self.heads) {
             return Err(format!("dim {} is not a multiple of heads {}", self.dim, self.heads));
         }
@@ -264,5 +324,47 @@ impl ModelConfig {
             return Err("radius must be positive".into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_keys(keys: &str) -> String {
+        let mut json = serde_json::to_value(ModelConfig::tiny()).expect("json");
+        json.as_object_mut().expect("object").remove("readout");
+        let body = json.to_string();
+        format!("{}{keys}}}", &body[..body.len() - 1])
+    }
+
+    #[test]
+    fn configs_round_trip_and_older_readout_flags_still_load() {
+        let cfg = ModelConfig { readout: Readout::PerState, ..ModelConfig::tiny() };
+        let json = serde_json::to_string(&cfg).expect("json");
+        assert!(json.contains(r#""readout":"per_state""#), "{json}");
+        assert_eq!(serde_json::from_str::<ModelConfig>(&json).expect("read"), cfg);
+
+        // No readout key at all: none (configs older than the readout).
+        let plain: ModelConfig = serde_json::from_str(&with_keys("")).expect("read");
+        assert_eq!(plain, ModelConfig::tiny());
+        // The two booleans of sessions 5–18.
+        let both = with_keys(r#","articulation_readout":true,"readout_per_state":true"#);
+        assert_eq!(serde_json::from_str::<ModelConfig>(&both).expect("read"), cfg);
+        let neither = with_keys(r#","articulation_readout":false,"readout_per_state":false"#);
+        assert_eq!(
+            serde_json::from_str::<ModelConfig>(&neither).expect("read").readout,
+            Readout::None
+        );
+        // The removed shared readout, and contradictions, say what is wrong.
+        let shared = with_keys(r#","articulation_readout":true,"readout_per_state":false"#);
+        let e = serde_json::from_str::<ModelConfig>(&shared).expect_err("shared").to_string();
+        assert!(e.contains("was removed") && e.contains("--per-state"), "{e}");
+        let twice =
+            with_keys(r#","articulation_readout":true,"readout_per_state":true,"readout":"none""#);
+        assert!(serde_json::from_str::<ModelConfig>(&twice).is_err());
+        let odd = with_keys(r#","articulation_readout":1"#);
+        let e = serde_json::from_str::<ModelConfig>(&odd).expect_err("number").to_string();
+        assert!(e.contains("articulation_readout"), "{e}");
     }
 }

@@ -19,7 +19,7 @@ pub mod schedule;
 pub mod tokens;
 pub mod transformer;
 
-pub use config::{BlockKind, CrossDirection, ModelConfig};
+pub use config::{BlockKind, CrossDirection, ModelConfig, Readout};
 pub use model::{ArtModel, Articulation, ModelOutput};
 pub use tokens::View;
 

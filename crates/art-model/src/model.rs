@@ -1,7 +1,7 @@
 //! The whole network: image tokens and learnable part slots through the
 //! transformer into the two heads (paper Sec. 3.2, Fig. 2).
 
-use crate::config::{ModelConfig, DYNAMICS_COLUMN};
+use crate::config::{ModelConfig, Readout, DYNAMICS_COLUMN};
 use crate::heads::{
     remap_axis, remap_center, remap_dynamics, remap_limit, remap_pivot, remap_size,
     ArticulationHead, PlaneHead,
@@ -74,8 +74,9 @@ pub struct ArtModel {
     pub norm: LayerNorm,
     pub plane_head: PlaneHead,
     pub articulation_head: ArticulationHead,
-    /// With `ModelConfig::articulation_readout`: the articulation tokens'
-    /// own cross-attention block on the final image tokens (beyond the paper).
+    /// With [`Readout::PerState`]: the articulation tokens' own
+    /// cross-attention block on each state's final image tokens (beyond the
+    /// paper).
     pub readout: Option<Block>,
     #[module(skip)]
     pub config: ModelConfig,
@@ -100,8 +101,7 @@ impl ArtModel {
             norm: LayerNormConfig::new(config.dim).init(device),
             plane_head: PlaneHead::new(config, device),
             articulation_head: ArticulationHead::new(config, device),
-            readout: config
-                .articulation_readout
+            readout: (config.readout != Readout::None)
                 .then(|| Block::new(config, crate::BlockKind::Cross, device).zero_residual()),
             config: config.clone(),
             dino: None,
@@ -229,12 +229,11 @@ impl ArtModel {
     }
 
     /// The articulation head's inputs: the articulation tokens `[P, dim]` as
-    /// they are, or with `articulation_readout` updated by the readout block
-    /// from the image tokens `[1, N, dim]` of the same object (one input);
-    /// with `readout_per_state` one input per state, each updated from that
-    /// state's image tokens alone (`groups[t]`: the indices of state `t`'s
-    /// image tokens, [`state_token_groups`]; a state without views keeps
-    /// the tokens as they are).
+    /// they are (one input), or with [`Readout::PerState`] one input per
+    /// state, each updated by the readout block from that state's image
+    /// tokens alone (`image`: `[1, N, dim]`, all of the object's; `groups[t]`:
+    /// the indices of state `t`'s, [`state_token_groups`]; a state without
+    /// views keeps the tokens as they are).
     pub fn read_out(
         &self,
         art_tokens: Tensor<2>,
@@ -244,9 +243,6 @@ impl ArtModel {
         let Some(block) = &self.readout else { return vec![art_tokens] };
         let [p, d] = art_tokens.dims();
         let queries = art_tokens.clone().reshape([1, p, d]);
-        if !self.config.readout_per_state {
-            return vec![block.attend(queries, image).reshape([p, d])];
-        }
         let device = art_tokens.device();
         groups
             .iter()
@@ -263,7 +259,7 @@ impl ArtModel {
 
     /// The articulation head and its remaps on its inputs (paper Sec. 3.2,
     /// "Decoding part properties"): one `[P, dim]` input, or one per state
-    /// with `readout_per_state` ([`combine_state_outputs`]).
+    /// with [`Readout::PerState`] ([`combine_state_outputs`]).
     pub fn decode_articulation(&self, inputs: Vec<Tensor<2>>) -> Articulation {
         decode_articulation(&self.articulation_head, inputs, &self.config)
     }
@@ -297,7 +293,7 @@ pub fn state_token_groups(view_states: &[usize], cfg: &ModelConfig) -> Vec<Vec<i
         .collect()
 }
 
-/// Beyond the paper (`ModelConfig::readout_per_state`): the head's raw
+/// Beyond the paper ([`Readout::PerState`]): the head's raw
 /// outputs `[P, DYNAMICS_COLUMN + T + …]` on each state's input, one per state, as one
 /// raw output: state `t`'s dynamics column (`DYNAMICS_COLUMN + t`) from state `t`'s run,
 /// every other column the mean over the runs (the box, type, axis and pivot

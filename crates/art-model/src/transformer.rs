@@ -147,7 +147,7 @@ impl Block {
         self
     }
 
-    /// A readout block (`ModelConfig::articulation_readout`) started from a
+    /// A readout block (`ModelConfig::readout`) started from a
     /// trained block: its norms, query/key/value maps and MLP input copied
     /// as new parameters (the context normed as the block normed its keys: a
     /// self block's one norm), its two residual outputs zeroed. An identity

@@ -7,7 +7,7 @@ use art_model::checkpoint;
 use art_model::heads::{
     remap_axis, remap_center, remap_dynamics, remap_pivot, remap_size, PlaneHead,
 };
-use art_model::{ArtModel, BlockKind, CrossDirection, ModelConfig, View};
+use art_model::{ArtModel, BlockKind, CrossDirection, ModelConfig, Readout, View};
 use burn::tensor::{Device, Distribution, Tensor};
 
 fn views(cfg: &ModelConfig, v: usize) -> Vec<View> {
@@ -249,7 +249,7 @@ fn save_load_gives_identical_outputs_and_bad_files_fail() {
 #[test]
 fn damaged_nan_filled_or_mismatched_weights_fail_at_load_naming_the_file() {
     let dev = Device::flex();
-    let cfg = ModelConfig { articulation_readout: true, ..small_cfg() };
+    let cfg = ModelConfig { readout: Readout::PerState, ..small_cfg() };
     let model = ArtModel::new(&cfg, &dev).expect("model");
     let dir = tempfile::tempdir().expect("tmp");
     let path = dir.path().join("model.safetensors");
@@ -284,7 +284,7 @@ fn damaged_nan_filled_or_mismatched_weights_fail_at_load_naming_the_file() {
 
     // A config edited to drop the readout: its tensors are not silently left out.
     std::fs::write(&path, &good).expect("write");
-    let edited = ModelConfig { articulation_readout: false, ..cfg.clone() };
+    let edited = ModelConfig { readout: Readout::None, ..cfg.clone() };
     checkpoint::write_config(&edited, &path).expect("config");
     let e = checkpoint::load(&path, None, &dev).expect_err("extra tensors").to_string();
     assert!(e.contains("not used by the config") && e.contains("readout"), "{e}");
@@ -327,9 +327,8 @@ fn per_state_readout_reads_each_state_from_its_own_views() {
     use art_model::model::state_token_groups;
     use art_model::transformer::Block;
     let dev = Device::flex();
-    let cfg = ModelConfig { articulation_readout: true, readout_per_state: true, ..small_cfg() };
-    let plain =
-        ModelConfig { articulation_readout: false, readout_per_state: false, ..cfg.clone() };
+    let cfg = ModelConfig { readout: Readout::PerState, ..small_cfg() };
+    let plain = ModelConfig { readout: Readout::None, ..cfg.clone() };
     dev.seed(3);
     let mut model = ArtModel::new(&cfg, &dev).expect("model");
     let vs = views(&cfg, 2);

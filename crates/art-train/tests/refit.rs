@@ -1,5 +1,5 @@
-//! The articulation-head refit (without the readout block, with it, and
-//! with one readout per state): it
+//! The articulation-head refit (without the readout block, and with one
+//! readout per state): it
 //! learns on the cached tokens, leaves every other weight as it was, writes
 //! a loadable weights folder, and is deterministic, from the network or from
 //! its token cache.
@@ -7,7 +7,7 @@
 use art_data::dataset::{generate, DatasetSpec, Split};
 use art_data::sample::SampleSettings;
 use art_data::Category;
-use art_model::ModelConfig;
+use art_model::{ModelConfig, Readout};
 use art_train::data::{load_inputs, sample_dirs};
 use art_train::refit::{refit_articulation_head, RefitConfig, RefitEpoch};
 use art_train::train::{Stage, TrainConfig, Trainer};
@@ -56,32 +56,21 @@ fn read_lines(path: &Path) -> Vec<RefitEpoch> {
 
 #[test]
 fn the_refit_learns_the_head_only_and_is_deterministic() {
-    refit_learns_and_is_deterministic(false, false);
-}
-
-#[test]
-fn the_refit_with_a_readout_learns_and_is_deterministic() {
-    refit_learns_and_is_deterministic(true, false);
+    refit_learns_and_is_deterministic(Readout::None);
 }
 
 #[test]
 fn the_refit_with_a_readout_per_state_learns_and_is_deterministic() {
-    refit_learns_and_is_deterministic(true, true);
+    refit_learns_and_is_deterministic(Readout::PerState);
 }
 
-fn refit_learns_and_is_deterministic(readout: bool, per_state: bool) {
+fn refit_learns_and_is_deterministic(readout: Readout) {
     let root = tempfile::tempdir().expect("tmp");
     let data = root.path().join("data");
     dataset(&data);
     let source = weights(&data, &root.path().join("run"));
-    let cfg = RefitConfig {
-        epochs: 25,
-        batch: 8,
-        holdout_every: 3,
-        readout,
-        per_state,
-        ..RefitConfig::default()
-    };
+    let cfg =
+        RefitConfig { epochs: 25, batch: 8, holdout_every: 3, readout, ..RefitConfig::default() };
     let device = Device::flex();
     let out = root.path().join("refit");
     let tokens = root.path().join("tokens.json");
@@ -89,7 +78,8 @@ fn refit_learns_and_is_deterministic(readout: bool, per_state: bool) {
         refit_articulation_head(&source, &data, &out, &cfg, Some(&tokens), &device, &mut |_| {})
             .expect("refit");
     assert!(tokens.is_file(), "the token cache is written");
-    assert_eq!(root.path().join("tokens.json.images").is_file(), readout, "image tokens");
+    let with_readout = readout != Readout::None;
+    assert_eq!(root.path().join("tokens.json.images").is_file(), with_readout, "image tokens");
     assert_eq!(report.train_samples + report.holdout_samples, 12);
     assert_eq!(report.holdout_samples, 4, "2 of 6 objects, both sequences each");
     assert!(report.best.total <= report.start.total);
@@ -117,9 +107,8 @@ fn refit_learns_and_is_deterministic(readout: bool, per_state: bool) {
         a.articulation.limit.is_none() && b.articulation.limit.is_some(),
         "the refit adds the limit output"
     );
-    assert_eq!(after.config.articulation_readout, readout);
-    assert_eq!(after.readout.is_some(), readout);
-    assert_eq!(after.config.readout_per_state, per_state);
+    assert_eq!(after.config.readout, readout);
+    assert_eq!(after.readout.is_some(), with_readout);
     for name in ["decoder.safetensors", "decoder.json", "refit.json", "refit.png"] {
         assert!(out.join(name).is_file(), "{name}");
     }

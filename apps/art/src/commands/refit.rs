@@ -33,15 +33,12 @@ pub struct Args {
     pub loss_weights: Vec<String>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Also train a readout block (beyond the paper): the articulation
-    /// tokens query the final image tokens once more before the head
-    /// (`articulation_readout` in model.json). Its image tokens take
-    /// ≈ 0.3 MB a sample in memory (and in `--tokens FILE.images`).
-    #[arg(long)]
-    pub readout: bool,
-    /// With the readout: one readout per state, on that state's views
-    /// alone, so that each state's joint value is read from its own images
-    /// (`readout_per_state` in model.json; implies `--readout`).
+    /// Also train a per-state readout block (beyond the paper): the
+    /// articulation tokens query each state's final image tokens once more
+    /// before the head, so that each state's joint value is read from its
+    /// own images (`"readout": "per_state"` in model.json; weights that
+    /// have one keep it). Its image tokens take ≈ 0.3 MB a sample in memory
+    /// (and in `--tokens FILE.images`).
     #[arg(long)]
     pub per_state: bool,
     /// Keep the cached tokens in this file (JSON), to refit the same weights
@@ -64,6 +61,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    use art_model::Readout;
     use art_train::refit::{refit_articulation_head, RefitConfig, RefitProgress};
     let _claim = claim_output(&args.out, &[&args.weights, &args.data], args.force)?;
     let mut cfg = RefitConfig {
@@ -71,8 +69,7 @@ pub fn run(args: Args) -> Result<()> {
         batch: args.batch,
         lr: args.lr,
         seed: args.seed,
-        readout: args.readout,
-        per_state: args.per_state,
+        readout: if args.per_state { Readout::PerState } else { Readout::None },
         ..RefitConfig::default()
     };
     set_loss_weights(&mut cfg.weights, &args.loss_weights)?;

@@ -151,7 +151,7 @@ fn fingerprint(weights: &Path, dirs: &[PathBuf], cfg: &RefitConfig) -> Result<St
         eat(d.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
         eat(b"/");
     }
-    let readout = if cfg.readout { " readout" } else { "" };
+    let readout = if cfg.with_readout() { " readout" } else { "" };
     eat(format!("{} {}{readout}", cfg.holdout_every, cfg.existence_every).as_bytes());
     Ok(format!("{h:016x}"))
 }
@@ -189,7 +189,7 @@ fn sample_tokens(
     let s = load_inputs(dir, mcfg)?;
     let run = |parts: usize| -> Result<(Vec<f32>, Option<Vec<f32>>), TrainError> {
         let (art, image) = frozen.articulation_tokens(&s.views, parts)?;
-        Ok((tensor_values(art), cfg.readout.then(|| tensor_values(image))))
+        Ok((tensor_values(art), cfg.with_readout().then(|| tensor_values(image))))
     };
     let (tokens, image) = run(s.parts)?;
     let existence =
@@ -309,7 +309,7 @@ pub(super) fn load_or_extract(
             let text = std::fs::read_to_string(f).map_err(|e| art_core::Error::io(f, e))?;
             let mut c: TokenCache =
                 serde_json::from_str(&text).map_err(|e| TrainError::json(f, e))?;
-            if c.fingerprint == fingerprint && cfg.readout {
+            if c.fingerprint == fingerprint && cfg.with_readout() {
                 c.contexts =
                     Contexts::read(&Contexts::sidecar(f), c.context_tokens, c.train.tokens.dim)?;
             }
@@ -323,7 +323,7 @@ pub(super) fn load_or_extract(
     let model_path = weights.join("model.safetensors");
     let c = extract_tokens(&model_path, device, dirs, held, cfg, fingerprint, progress)?;
     if let Some(f) = tokens_file {
-        if cfg.readout {
+        if cfg.with_readout() {
             c.contexts.write(&Contexts::sidecar(f))?;
         }
         let text = serde_json::to_string(&c).map_err(|e| TrainError::json(f, e))?;

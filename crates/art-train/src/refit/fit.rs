@@ -89,7 +89,7 @@ pub(super) fn fit(
     let mut step = 0usize;
     for epoch in 1..=cfg.epochs {
         let clock = std::time::Instant::now();
-        let batches = epoch_batches(train, cfg.batch, cfg.readout, &mut rng);
+        let batches = epoch_batches(train, cfg.batch, cfg.with_readout(), &mut rng);
         let mut e_order: Vec<usize> = (0..train_e.target.len()).collect();
         e_order.shuffle(&mut rng);
         let mut sum = 0.0f64;

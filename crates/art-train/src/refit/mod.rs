@@ -21,23 +21,19 @@
 //! other outputs start unchanged), and a gIoU term on the rest boxes
 //! ([`crate::losses::giou_loss`]) beside the box MSE.
 //!
-//! With `readout`, a cross-attention block is trained with the head
-//! (`ModelConfig::articulation_readout`): each part's articulation token
-//! queries the object's final image tokens once more, so the head is no
-//! longer limited to what the joint run put in the token. It is added with
-//! zeroed residual branches (an identity, so epoch 0 is still the starting
-//! head) and otherwise as a copy of the network's last block, whose
-//! attention already routes image tokens to part tokens. The image tokens
-//! are cached with the articulation tokens, and the readout's key/value
-//! projections are kept as copied, so that every object's keys and values
-//! are computed once ([`KeysValues`]).
-//!
-//! With `per_state` as well (`ModelConfig::readout_per_state`), the readout
-//! attends to each state's image tokens on their own and the head runs once
-//! per state: a state's dynamics are read from that state's views alone
-//! (the joint run's tokens gave the same values whichever state the images
-//! showed). It starts as the same identity; keys and values are the same
-//! cache, split by the state of their views.
+//! With `readout: Readout::PerState` (`art refit --per-state`), a
+//! cross-attention block is trained with the head (`ModelConfig::readout`):
+//! each part's articulation token queries each state's final image tokens
+//! on their own, and the head runs once per state, so a state's dynamics
+//! are read from that state's views alone (the joint run's tokens gave the
+//! same values whichever state the images showed) and the head is no longer
+//! limited to what the joint run put in the token. It is added with zeroed
+//! residual branches (an identity, so epoch 0 is still the starting head)
+//! and otherwise as a copy of the network's last block, whose attention
+//! already routes image tokens to part tokens. The image tokens are cached
+//! with the articulation tokens, and the readout's key/value projections
+//! are kept as copied, so that every object's keys and values are computed
+//! once ([`KeysValues`]) and split by the state of their views.
 //!
 //! Held out: every `holdout_every`-th object (by sorted object name, a
 //! sample folder's name without its `_sN` sequence suffix, so that no
@@ -68,7 +64,7 @@ use crate::losses::LossWeights;
 use crate::metrics::JsonlLog;
 use art_model::heads::ArticulationHead;
 use art_model::transformer::Block;
-use art_model::ArtModel;
+use art_model::{ArtModel, Readout};
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -96,17 +92,13 @@ pub struct RefitConfig {
     /// terms do not apply).
     pub weights: LossWeights,
     pub seed: u64,
-    /// Train a readout block with the head (`ModelConfig::articulation_readout`:
-    /// the articulation tokens query the final image tokens once more),
-    /// added as an identity so the refit starts from the same outputs.
-    /// Weights that have one keep it (and it is trained again).
+    /// `Readout::PerState`: train a per-state readout block with the head
+    /// (`ModelConfig::readout`), added as an identity so the refit starts
+    /// from the same outputs. Weights that have one keep it (and it is
+    /// trained again). Files written before this was one field said
+    /// `readout` and `per_state` (booleans); they are not read back.
     #[serde(default)]
-    pub readout: bool,
-    /// With the readout: one readout per state, on that state's image
-    /// tokens alone (`ModelConfig::readout_per_state`). Implies `readout`;
-    /// weights that have it keep it.
-    #[serde(default)]
-    pub per_state: bool,
+    pub readout: Readout,
 }
 
 impl Default for RefitConfig {
@@ -120,9 +112,15 @@ impl Default for RefitConfig {
             existence_every: 5,
             weights: LossWeights { bbox: 4.0, giou: 1.0, motion: 1.0, ..LossWeights::default() },
             seed: 0,
-            readout: false,
-            per_state: false,
+            readout: Readout::None,
         }
+    }
+}
+
+impl RefitConfig {
+    /// Whether a readout block is trained (and image tokens are cached).
+    pub fn with_readout(&self) -> bool {
+        self.readout != Readout::None
     }
 }
 
@@ -238,12 +236,8 @@ pub fn refit_articulation_head(
         )));
     }
     // Weights with a readout keep it.
-    let per_state = cfg.per_state || mcfg.readout_per_state;
-    let cfg = &RefitConfig {
-        readout: cfg.readout || per_state || mcfg.articulation_readout,
-        per_state,
-        ..cfg.clone()
-    };
+    let readout = if mcfg.readout == Readout::None { cfg.readout } else { mcfg.readout };
+    let cfg = &RefitConfig { readout, ..cfg.clone() };
     // 1. The tokens: from the cache file when it is of this network, data
     // and split, else computed (and written there).
     let mut tokens =
@@ -258,13 +252,12 @@ pub fn refit_articulation_head(
         head = with_limit_output(head, &ad);
         model.config.limit_output = true;
     }
-    model.config.articulation_readout = cfg.readout;
-    model.config.readout_per_state = cfg.per_state;
+    model.config.readout = cfg.readout;
     let mcfg = model.config.clone();
-    let groups = if cfg.per_state { state_groups(&dirs, &mcfg)? } else { vec![] };
+    let groups = if cfg.with_readout() { state_groups(&dirs, &mcfg)? } else { vec![] };
     let readout = match (&model.readout, model.blocks.last()) {
         (Some(block), _) => Some(block.clone()),
-        (None, Some(last)) if cfg.readout => Some(Block::readout_from(last)),
+        (None, Some(last)) if cfg.with_readout() => Some(Block::readout_from(last)),
         _ => None,
     };
     let contexts = std::mem::take(&mut tokens.contexts);

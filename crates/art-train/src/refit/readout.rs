@@ -1,9 +1,8 @@
 //! What the refit trains ([`Reader`]: the head, and the readout block where
 //! there is one) and how the head's inputs are formed: the cached tokens
 //! themselves, or with the readout those tokens updated by one more
-//! cross-attention over their object's image tokens (all of them, or with
-//! `per_state` each state's on their own), on keys and values computed
-//! once ([`KeysValues`]).
+//! cross-attention over each state's image tokens of their object, on keys
+//! and values computed once ([`KeysValues`]).
 
 use super::cache::{Contexts, TokenRows};
 use crate::error::TrainError;
@@ -49,9 +48,8 @@ pub(super) struct Reader {
 }
 
 /// The readout with its cached keys and values, and the image tokens each
-/// of its inputs attends to: all of them (`groups` empty), or with
-/// `readout_per_state` one group per state (indices into every context,
-/// which all have the same views in the same order).
+/// of its inputs attends to: one group per state (indices into every
+/// context, which all have the same views in the same order).
 pub(super) struct Readout<'a> {
     pub(super) block: &'a Block,
     pub(super) kv: &'a KeysValues,
@@ -60,7 +58,7 @@ pub(super) struct Readout<'a> {
 
 /// The head's inputs for rows `idx` of `rows`: the cached tokens
 /// themselves, or with the readout the tokens updated from their objects'
-/// image tokens (one input, or one per state group). The rows of one object
+/// image tokens (one input per state group). The rows of one object
 /// query one context together, padded to the largest count of rows per
 /// object in `idx` (a query row attends to the image tokens only, so the
 /// padding changes nothing and is dropped after).
@@ -102,9 +100,6 @@ pub(super) fn head_inputs(
         let out = block.attend_projected(queries.clone(), keys, values);
         out.reshape([objects.len() * width, dim]).select(0, rows_of.clone())
     };
-    if groups.is_empty() {
-        return vec![attend(keys, values)];
-    }
     groups
         .iter()
         .map(|g| {
@@ -126,7 +121,7 @@ fn gather_rows(tokens: &[f32], dim: usize, idx: &[usize], device: &Device) -> Te
     Tensor::<2>::from_data(TensorData::new(flat, [idx.len(), dim]), device)
 }
 
-/// The image-token indices of each state (`readout_per_state`), the same
+/// The image-token indices of each state (`Readout::PerState`), the same
 /// for every cached context: the readout's cache keeps one block of image
 /// tokens per network run, in the order of the sample's views, so every
 /// sample must show the same states in the same view order (as `art
