@@ -303,3 +303,54 @@ fn an_output_another_art_process_writes_is_refused() {
     drop(claim);
     ok(d, &["export-example", "-o", "ex"]);
 }
+
+#[test]
+fn train_and_generate_never_write_into_their_inputs_another_run_or_a_claimed_folder() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let s = sample(d);
+    let before = names(&s);
+    fn train<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+        [&["train", "--data", "g", "--steps", "2", "-o", out][..], extra].concat()
+    }
+    // The dataset, or a folder holding it: refused; a sample in it holds
+    // files. All untouched.
+    for out in ["g", "."] {
+        let err = fails(d, &train(out, &[]));
+        assert!(err.contains("holds the input"), "-o {out}: {err}");
+    }
+    let sample_arg = format!("g/{}", s.file_name().expect("name").to_string_lossy());
+    let err = fails(d, &train(&sample_arg, &[]));
+    assert!(err.contains("already holds files"), "{err}");
+    let err = fails(d, &train("init-run", &["--init", "init-run/model.safetensors"]));
+    assert!(err.contains("holds the input"), "{err}");
+    assert_eq!(names(&s), before, "the sample is untouched");
+    assert!(!d.join("g/checkpoint").exists() && !d.join("g/train.json").exists());
+
+    // A folder with other files, or another run, without --resume: refused.
+    std::fs::create_dir_all(d.join("notes")).expect("mkdir");
+    std::fs::write(d.join("notes/keep.txt"), "x").expect("write");
+    let err = fails(d, &train("notes", &[]));
+    assert!(err.contains("already holds files") && err.contains("new or empty"), "{err}");
+    assert_eq!(names(&d.join("notes")), ["keep.txt"]);
+    std::fs::create_dir_all(d.join("old-run")).expect("mkdir");
+    std::fs::write(d.join("old-run/train.json"), "{}").expect("write");
+    let err = fails(d, &train("old-run", &[]));
+    assert!(err.contains("already holds a training run with no checkpoint"), "{err}");
+    std::fs::create_dir_all(d.join("old-run/checkpoint")).expect("mkdir");
+    std::fs::write(d.join("old-run/checkpoint/state.json"), "{}").expect("write");
+    let err = fails(d, &train("old-run", &[]));
+    assert!(err.contains("already holds a training run; continue it with --resume"), "{err}");
+
+    // A run or dataset that another art process is writing.
+    let claim = art_core::atomic::claim_growing_folder(&d.join("busy"), &[]).expect("claim");
+    let err = fails(d, &train("busy", &[]));
+    assert!(err.contains("another art process"), "{err}");
+    let err = fails(d, &["generate", "--category", "microwave", "--count", "1", "-o", "busy"]);
+    assert!(err.contains("another art process"), "{err}");
+    drop(claim);
+    // A file is not a dataset folder.
+    std::fs::write(d.join("file"), "x").expect("write");
+    let err = fails(d, &["generate", "--category", "microwave", "--count", "1", "-o", "file"]);
+    assert!(err.contains("not a folder"), "{err}");
+}

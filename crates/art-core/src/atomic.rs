@@ -153,55 +153,93 @@ impl Drop for OutputClaim {
 /// - no other art process may be writing it (a lock file beside it,
 ///   `.NAME.lock`, held until the claim is dropped).
 pub fn claim_output(target: &Path, inputs: &[&Path], force: bool) -> Result<OutputClaim> {
-    let refuse = |message: String| {
-        Error::io(target, std::io::Error::new(std::io::ErrorKind::InvalidInput, message))
-    };
-    let absolute = |p: &Path| -> Result<PathBuf> {
-        // Canonical where it exists; else its parent's, with the name.
-        if let Ok(c) = p.canonicalize() {
-            return Ok(c);
-        }
-        let cwd = std::env::current_dir().map_err(|e| Error::io(p, e))?;
-        let joined = cwd.join(p);
-        match (joined.parent(), joined.file_name()) {
-            (Some(parent), Some(name)) => {
-                Ok(parent.canonicalize().unwrap_or_else(|_| parent.to_path_buf()).join(name))
-            }
-            _ => Ok(joined),
-        }
-    };
     let out = absolute(target)?;
     let cwd = std::env::current_dir().map_err(|e| Error::io(target, e))?;
     if cwd.canonicalize().unwrap_or(cwd).starts_with(&out) {
         return Err(refuse(
+            target,
             "is the current folder or one above it; name a new folder for the output".into(),
         ));
     }
-    for input in inputs {
-        let inp = absolute(input)?;
-        if inp.starts_with(&out) {
-            return Err(refuse(format!(
-                "holds the input {}, which replacing it would delete; name another output folder",
-                input.display()
-            )));
-        }
-    }
+    refuse_inputs(target, &out, inputs)?;
     if out.exists() {
-        if !out.is_dir() {
-            return Err(refuse("exists and is not a folder".into()));
-        }
         let mut entries = std::fs::read_dir(&out).map_err(|e| Error::io(target, e))?;
         let empty = entries.next().is_none();
         if !force && !empty && !out.join(OUTPUT_MARKER).is_file() {
-            return Err(refuse(format!(
-                "exists and is not an art output (no {OUTPUT_MARKER} in it), so it is not \
-                 replaced; remove it, name another folder, or pass --force to replace it"
-            )));
+            return Err(refuse(
+                target,
+                format!(
+                    "exists and is not an art output (no {OUTPUT_MARKER} in it), so it is not \
+                     replaced; remove it, name another folder, or pass --force to replace it"
+                ),
+            ));
         }
     }
+    lock(target, &out)
+}
+
+/// Checks, before any work, that the folder `target` a user gave as `-o`
+/// to a command that adds to it step by step and never replaces or empties
+/// it (`art train`'s run folder, `art generate`'s dataset) may be written,
+/// and claims it: it may not be, or contain, any of `inputs`, an existing
+/// `target` must be a folder, and no other art process may be writing it
+/// (the lock of [`claim_output`]). What may already be in it is the
+/// command's to decide.
+pub fn claim_growing_folder(target: &Path, inputs: &[&Path]) -> Result<OutputClaim> {
+    let out = absolute(target)?;
+    refuse_inputs(target, &out, inputs)?;
+    lock(target, &out)
+}
+
+/// An error about the output folder `target`.
+fn refuse(target: &Path, message: String) -> Error {
+    Error::io(target, std::io::Error::new(std::io::ErrorKind::InvalidInput, message))
+}
+
+/// `p` made absolute: canonical where it exists, else its parent's
+/// canonical form with its name.
+fn absolute(p: &Path) -> Result<PathBuf> {
+    if let Ok(c) = p.canonicalize() {
+        return Ok(c);
+    }
+    let cwd = std::env::current_dir().map_err(|e| Error::io(p, e))?;
+    let joined = cwd.join(p);
+    match (joined.parent(), joined.file_name()) {
+        (Some(parent), Some(name)) => {
+            Ok(parent.canonicalize().unwrap_or_else(|_| parent.to_path_buf()).join(name))
+        }
+        _ => Ok(joined),
+    }
+}
+
+/// Refuses an output `out` (`target` as the user named it) that is, or
+/// holds, one of `inputs`, or that exists and is not a folder.
+fn refuse_inputs(target: &Path, out: &Path, inputs: &[&Path]) -> Result<()> {
+    for input in inputs {
+        let inp = absolute(input)?;
+        if inp.starts_with(out) {
+            return Err(refuse(
+                target,
+                format!(
+                    "holds the input {}, which writing there would destroy; name another \
+                     output folder",
+                    input.display()
+                ),
+            ));
+        }
+    }
+    if out.exists() && !out.is_dir() {
+        return Err(refuse(target, "exists and is not a folder".into()));
+    }
+    Ok(())
+}
+
+/// Takes the lock file beside `out` (`target` as the user named it),
+/// `.NAME.lock`, or fails at once when another art process holds it.
+fn lock(target: &Path, out: &Path) -> Result<OutputClaim> {
     let (parent, name) = match (out.parent(), out.file_name()) {
         (Some(p), Some(n)) => (p.to_path_buf(), n.to_string_lossy().into_owned()),
-        _ => return Err(refuse("is not a folder that can be replaced".into())),
+        _ => return Err(refuse(target, "is not a folder that can be written".into())),
     };
     std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
     let lock_path = parent.join(format!(".{name}.lock"));
@@ -222,6 +260,7 @@ pub fn claim_output(target: &Path, inputs: &[&Path], force: bool) -> Result<Outp
             Ok(()) => continue,
             Err(std::fs::TryLockError::WouldBlock) => {
                 return Err(refuse(
+                    target,
                     "is being written by another art process (its lock file is held); wait for \
                      it or name another folder"
                         .into(),
@@ -230,7 +269,7 @@ pub fn claim_output(target: &Path, inputs: &[&Path], force: bool) -> Result<Outp
             Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&lock_path, e)),
         }
     }
-    Err(refuse("its lock file keeps changing; another art process is writing it".into()))
+    Err(refuse(target, "its lock file keeps changing; another art process is writing it".into()))
 }
 
 /// Whether the open `file` is the one at `path` now.

@@ -29,7 +29,7 @@ pub use joints::{axis_angle_deg, joint_metrics, line_distance, JointMetrics};
 pub use parts::{match_parts, part_metrics, PartMatching, PartMetrics};
 pub use summary::{summarise, MeanStd, Summary, SummaryRow};
 pub use surface::{chamfer_and_fscore, sample_surface, surface_metrics, SurfaceScores};
-pub use views::{psnr, render_novel_views, ViewPair, PSNR_MAX_DB};
+pub use views::{psnr, render_novel_views, render_novel_views_reporting, ViewPair, PSNR_MAX_DB};
 
 use art_core::formats::capture::Capture;
 use art_core::formats::parts_json::read_parts_json;
@@ -70,6 +70,20 @@ pub struct Metrics {
 /// [`Metrics::lpips`].
 pub type LpipsHook = Arc<dyn Fn(&[ViewPair]) -> Result<Vec<f64>, String> + Send + Sync>;
 
+/// What an evaluation is doing, for a progress display ([`ProgressHook`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EvalStep {
+    /// Sampling the surfaces and the boxes (Chamfer, F-score, gIoU).
+    Surfaces,
+    /// `done` of `total` novel views rendered and read.
+    NovelViews { done: usize, total: usize },
+    /// LPIPS on the rendered novel views.
+    Lpips,
+}
+
+/// Called as an evaluation moves on ([`EvalStep`]); from worker threads too.
+pub type ProgressHook = Arc<dyn Fn(EvalStep) + Send + Sync>;
+
 /// Evaluation settings; the defaults are FORMATS.md's.
 #[derive(Clone)]
 pub struct EvalOptions {
@@ -87,6 +101,8 @@ pub struct EvalOptions {
     pub novel_views: bool,
     /// LPIPS on the novel views, if available.
     pub lpips: Option<LpipsHook>,
+    /// Told what the evaluation is doing (a progress bar), if set.
+    pub progress: Option<ProgressHook>,
 }
 
 impl Default for EvalOptions {
@@ -99,6 +115,7 @@ impl Default for EvalOptions {
             seed: 0,
             novel_views: true,
             lpips: None,
+            progress: None,
         }
     }
 }
@@ -113,6 +130,7 @@ impl std::fmt::Debug for EvalOptions {
             .field("seed", &self.seed)
             .field("novel_views", &self.novel_views)
             .field("lpips", &self.lpips.as_ref().map(|_| "<hook>"))
+            .field("progress", &self.progress.as_ref().map(|_| "<hook>"))
             .finish()
     }
 }
@@ -223,8 +241,14 @@ pub fn evaluate_objects(
         });
     }
     let mut m = Metrics::default();
+    let tell = |step: EvalStep| {
+        if let Some(hook) = &opts.progress {
+            hook(step);
+        }
+    };
 
     // Geometry and parts (CPU-parallel inside), while nothing else runs.
+    tell(EvalStep::Surfaces);
     let (surface, parts) = rayon::join(
         || {
             surface_metrics(
@@ -255,11 +279,16 @@ pub fn evaluate_objects(
     }
 
     if let (Some(capture), true) = (novel, opts.novel_views) {
-        let views = render_novel_views(pred, capture)?;
+        let total = capture.frames.len();
+        tell(EvalStep::NovelViews { done: 0, total });
+        let views = render_novel_views_reporting(pred, capture, &|done| {
+            tell(EvalStep::NovelViews { done, total })
+        })?;
         if !views.is_empty() {
             let n = views.len() as f64;
             m.psnr = finite(views.iter().map(ViewPair::psnr).sum::<f64>() / n);
             if let Some(hook) = &opts.lpips {
+                tell(EvalStep::Lpips);
                 let d = hook(&views).map_err(EvalError::Lpips)?;
                 if d.len() != views.len() {
                     return Err(EvalError::Lpips(format!(

@@ -89,6 +89,17 @@ pub fn render_novel_views(
     pred: &ArticulatedObject,
     capture: &Capture,
 ) -> Result<Vec<ViewPair>, EvalError> {
+    render_novel_views_reporting(pred, capture, &|_| {})
+}
+
+/// [`render_novel_views`], calling `on_view(done)` with the number of views
+/// finished after each one (from the worker threads, in any order).
+pub fn render_novel_views_reporting(
+    pred: &ArticulatedObject,
+    capture: &Capture,
+    on_view: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<ViewPair>, EvalError> {
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let states = pred.state_count();
     if let Some(f) = capture.frames.iter().find(|f| f.state >= states) {
         return Err(EvalError::Mismatch {
@@ -118,6 +129,7 @@ pub fn render_novel_views(
                     ),
                 });
             }
+            on_view(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             Ok(ViewPair {
                 frame: i,
                 state: t,

@@ -4,7 +4,7 @@
 use art_data::dataset::{generate, DatasetSpec, Split};
 use art_data::sample::SampleSettings;
 use art_data::Category;
-use art_eval::{evaluate, EvalOptions, Metrics, ViewPair};
+use art_eval::{evaluate, EvalOptions, EvalStep, Metrics, ViewPair};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -44,7 +44,10 @@ fn a_perfect_prediction_scores_perfectly() {
     let dir = tempfile::tempdir().expect("tmp");
     let seen: Arc<Mutex<Vec<(usize, usize, u32)>>> = Arc::default();
     let log = seen.clone();
+    let steps: Arc<Mutex<Vec<EvalStep>>> = Arc::default();
+    let told = steps.clone();
     let opts = EvalOptions {
+        progress: Some(Arc::new(move |step| told.lock().expect("lock").push(step))),
         lpips: Some(Arc::new(move |views: &[ViewPair]| {
             let mut l = log.lock().map_err(|e| e.to_string())?;
             l.extend(views.iter().map(|v| (v.frame, v.state, v.width)));
@@ -56,7 +59,24 @@ fn a_perfect_prediction_scores_perfectly() {
         let pred = dir.path().join("pred").join(sample.file_name().expect("name"));
         gt_as_prediction(&sample, &pred);
         seen.lock().expect("lock").clear();
+        steps.lock().expect("lock").clear();
         let m: Metrics = evaluate(&pred, &sample, &opts).expect("evaluate");
+        // The progress hook heard every step: surfaces, each of the 4 novel
+        // views (in any order, counted up), then LPIPS.
+        let told = steps.lock().expect("lock").clone();
+        let mut counts: Vec<usize> = told
+            .iter()
+            .filter_map(|s| match s {
+                EvalStep::NovelViews { done, total: 4 } => Some(*done),
+                _ => None,
+            })
+            .collect();
+        counts.sort_unstable();
+        assert_eq!(counts, [0, 1, 2, 3, 4], "{told:?}");
+        assert_eq!(
+            (told.first(), told.last()),
+            (Some(&EvalStep::Surfaces), Some(&EvalStep::Lpips))
+        );
         println!("{}: {m:?}", sample.display());
         let name = sample.display();
         assert!(m.giou_dist.expect("giou") < 1e-9, "{name}: {m:?}");

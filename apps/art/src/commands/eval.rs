@@ -28,11 +28,24 @@ pub fn run(args: Args) -> Result<()> {
     crate::bundled::install_lpips()?;
     let device = art_model::default_device();
     let lpips = art_lpips_model(&device)?;
+    let bar = super::common::progress_bar(0, "{msg}");
+    let shown = bar.clone();
     let opts = art_eval::EvalOptions {
         lpips: Some(art_eval::lpips_hook(lpips, device)),
+        progress: Some(std::sync::Arc::new(move |step| match step {
+            art_eval::EvalStep::Surfaces => shown.set_message("surfaces and boxes"),
+            art_eval::EvalStep::NovelViews { done, total } => {
+                shown.set_length(total as u64);
+                shown.set_position(done as u64);
+                shown.set_message("novel views rendered");
+            }
+            art_eval::EvalStep::Lpips => shown.set_message("LPIPS"),
+        })),
         ..Default::default()
     };
-    let m = art_eval::evaluate(&pred, &sample, &opts)?;
+    let m = art_eval::evaluate(&pred, &sample, &opts);
+    bar.finish_and_clear();
+    let m = m?;
     println!("{}", serde_json::to_string_pretty(&m)?);
     if let Some(j) = json {
         art_eval::write_metrics_json(&m, &j)?;

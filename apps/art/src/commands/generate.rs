@@ -50,7 +50,10 @@ pub struct Args {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Output dataset folder.
+    /// Output dataset folder. Samples are added to it (one folder each);
+    /// a complete sample already there is kept, an incomplete one is written
+    /// again, and nothing else in it is touched. One art process writes it
+    /// at a time.
     #[arg(short, long)]
     pub out: PathBuf,
 }
@@ -87,6 +90,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(t) = args.threads {
         rayon_threads(t)?;
     }
+    let _claim = art_core::atomic::claim_growing_folder(&args.out, &[])?;
     let bar = progress_bar(total as u64, "samples ({per_sec}, eta {eta}) {msg}");
     let start = std::time::Instant::now();
     let results = generate(&spec, &args.out, &|job, _| {

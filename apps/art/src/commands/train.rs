@@ -3,7 +3,8 @@
 //! the validation grids.
 
 use super::common::{progress_bar, set_loss_weights};
-use anyhow::Result;
+use anyhow::{bail, Result};
+use art_core::atomic::claim_growing_folder;
 use std::path::PathBuf;
 
 /// Arguments of `art train`.
@@ -58,7 +59,10 @@ pub struct Args {
     /// Where training runs (wgpu needs a build with `--features wgpu`).
     #[arg(long, value_enum, default_value_t = crate::args::Device::Cpu)]
     pub device: crate::args::Device,
-    /// Run folder: checkpoint/, metrics.jsonl, train.json.
+    /// Run folder: checkpoint/, metrics.jsonl, train.json. A new run needs a
+    /// new or empty folder; --resume continues the run already in it. It may
+    /// not be or hold --data, --val or --init, and one run is written by one
+    /// art process at a time.
     #[arg(short, long)]
     pub out: PathBuf,
 }
@@ -66,6 +70,23 @@ pub struct Args {
 /// `art train`; a run that fails before its first checkpoint leaves no run
 /// folder behind (when it made the folder).
 pub fn run(args: Args) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = [Some(&args.data), args.val.as_ref(), args.init.as_ref()]
+        .into_iter()
+        .flatten()
+        .map(|p| p.as_path())
+        .collect();
+    let _claim = claim_growing_folder(&args.out, &inputs)?;
+    if !args.resume && std::fs::read_dir(&args.out).is_ok_and(|mut e| e.next().is_some()) {
+        let hint = if args.out.join("checkpoint").join("state.json").is_file() {
+            "a training run; continue it with --resume, or name a new or empty folder"
+        } else if args.out.join("train.json").is_file() {
+            "a training run with no checkpoint yet (stopped before its first); remove it, or \
+             name a new or empty folder"
+        } else {
+            "files; a new run needs a new or empty folder (--resume continues a run)"
+        };
+        bail!("{}: already holds {hint}", args.out.display());
+    }
     crate::bundled::install_lpips()?;
     let (out, created) = (args.out.clone(), !args.out.exists());
     let result = run_training(args);
