@@ -19,9 +19,20 @@
 //! `δ = width·(t_far − t_near)` stay differentiable in the box and the
 //! articulation, as the uniform strata always were.
 
-use crate::sampling::Sampling;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Where in its stratum each sample sits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Stratum midpoints: deterministic (evaluation, tests).
+    Midpoint,
+    /// Uniform jitter inside each stratum from a ChaCha8 stream seeded with
+    /// `seed` (training: a new seed per step).
+    Stratified { seed: u64 },
+}
 
 /// Sample positions on `pairs` ray–box segments, `count` per segment,
 /// sorted along each: `u` and `width` are `[pairs · count]`, row-major.

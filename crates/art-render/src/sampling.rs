@@ -3,20 +3,9 @@
 //! axis-aligned bounding box and sample 3D points along the valid ray
 //! segment").
 
+pub use crate::importance::Sampling;
 use crate::importance::SegmentPositions;
 use burn::tensor::{Tensor, TensorData};
-use serde::{Deserialize, Serialize};
-
-/// Where in its stratum each sample sits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Sampling {
-    /// Stratum midpoints: deterministic (evaluation, tests).
-    Midpoint,
-    /// Uniform jitter inside each stratum from a ChaCha8 stream seeded with
-    /// `seed` (training: a new seed per step).
-    Stratified { seed: u64 },
-}
 
 /// Directions whose component is smaller than this in magnitude are
 /// replaced by it (sign kept) before the slab division.
