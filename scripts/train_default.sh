@@ -13,12 +13,13 @@ mkdir -p "$work"
 # 400 static objects for pre-training; 64² inputs and supervision, 4 views
 # per state, no novel views (training never reads them). No extra
 # supervision views: the bundled run was trained before they existed (the
-# train split's default is now 8 per state; docs/experiments.md), and this
-# script reproduces it.
+# train split's default is now 8 per state; docs/experiments.md), and plain
+# looks (the train split's default is now random looks): this script
+# reproduces it.
 "$art" generate --category all --count 400 --sequences 2 --views 4 --novel 0 \
-  --supervision-views 0 --res 64 --sup-res 64 -o "$work/data-train"
+  --supervision-views 0 --looks plain --res 64 --sup-res 64 -o "$work/data-train"
 "$art" generate --category static --count 400 --views 4 --novel 0 \
-  --supervision-views 0 --res 64 --sup-res 64 -o "$work/data-static"
+  --supervision-views 0 --looks plain --res 64 --sup-res 64 -o "$work/data-static"
 # Test split (seeds training never touches), with novel views for PSNR.
 "$art" generate --category all --count 15 --split test --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-test"

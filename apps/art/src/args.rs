@@ -119,6 +119,26 @@ impl From<Split> for art_data::dataset::Split {
     }
 }
 
+/// `--looks` of `art generate` ([`art_data::looks`]).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Looks {
+    /// One light, procedural textures, `--background`, the default cameras,
+    /// clean images at `--res` (every dataset before looks existed).
+    Plain,
+    /// Light, materials, background, cameras, input resolution, blur and
+    /// noise drawn per sequence (recorded in each sample's `meta.json`).
+    Random,
+}
+
+impl From<Looks> for art_data::looks::LooksMode {
+    fn from(l: Looks) -> Self {
+        match l {
+            Looks::Plain => art_data::looks::LooksMode::Plain,
+            Looks::Random => art_data::looks::LooksMode::Random,
+        }
+    }
+}
+
 /// `--category`: one category, or (for `art generate`) `all` the
 /// articulated ones.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

@@ -117,6 +117,23 @@ fn generate_and_preview_a_small_dataset() {
     assert!(err.contains("spaceship") && err.contains("--category"), "{err}");
     let err = fails(&["generate", "--split", "holdout", "-o", s(&data)]);
     assert!(err.contains("--split"), "{err}");
+    // The train split draws random looks (meta.json), `--looks plain` and
+    // the test split do not.
+    let small = ["--count", "1", "--views", "1", "--novel", "0", "--res", "16", "--sup-res", "16"];
+    for (split, looks, meta) in
+        [("train", None, true), ("train", Some("plain"), false), ("test", None, false)]
+    {
+        let out = dir.path().join(format!("{split}-{}", looks.unwrap_or("default")));
+        let mut args = vec!["generate", "--category", "laptop", "--split", split];
+        args.extend(small);
+        args.extend(looks.map(|l| ["--looks", l]).iter().flatten());
+        args.extend(["-o", s(&out)]);
+        ok(&args);
+        let sample = std::fs::read_dir(&out).expect("ls").flatten().next().expect("sample").path();
+        assert_eq!(sample.join("meta.json").is_file(), meta, "{split} {looks:?}");
+    }
+    let err = fails(&["generate", "--looks", "fancy", "-o", s(&data)]);
+    assert!(err.contains("--looks") && err.contains("random"), "{err}");
 }
 
 #[test]

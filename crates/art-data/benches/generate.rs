@@ -1,22 +1,31 @@
 //! Dataset generation speed: storage furniture at 128² with 4 views × 2
 //! states, 8 novel views per state and per-part images at 256², on all
-//! cores. Prints samples/s and the share of worker time spent rendering and
-//! encoding PNGs. `cargo bench -p art-data --bench generate [-- COUNT]`.
+//! cores, with plain looks and then random ones. Prints samples/s and the
+//! share of worker time spent rendering and encoding PNGs. `cargo bench -p
+//! art-data --bench generate [-- COUNT]`.
 
 use art_data::dataset::{generate, DatasetSpec, Outcome, Split};
+use art_data::looks::LooksMode;
 use art_data::sample::SampleSettings;
 use art_data::Category;
 use std::time::Instant;
 
 fn main() {
     let count: u64 = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(60);
+    for looks in [LooksMode::Plain, LooksMode::Random] {
+        println!("{looks:?} looks:");
+        bench(count, looks);
+    }
+}
+
+fn bench(count: u64, looks: LooksMode) {
     let spec = DatasetSpec {
         categories: vec![Category::Storage],
         count,
         seed: 0,
         split: Split::Train,
         sequences: 1,
-        sample: SampleSettings::default(),
+        sample: SampleSettings { looks, ..SampleSettings::default() },
     };
     let threads = rayon::current_num_threads();
     let mut rates = vec![];

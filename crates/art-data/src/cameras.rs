@@ -16,6 +16,9 @@ pub struct CameraRanges {
     /// Distance as a multiple of the one at which the bounding sphere just
     /// fits the frame (< 1 crops it; the object rarely fills its sphere).
     pub distance_factor: f64,
+    /// Largest offset, per axis in object units, of the point an input
+    /// camera looks at from the origin (0: the origin; random looks).
+    pub look_at_jitter: f64,
 }
 
 impl Default for CameraRanges {
@@ -25,6 +28,7 @@ impl Default for CameraRanges {
             elevation_deg: (5.0, 45.0),
             fov_deg: 40.0,
             distance_factor: 1.05,
+            look_at_jitter: 0.0,
         }
     }
 }
@@ -38,6 +42,19 @@ pub fn orbit_camera(
     azimuth: f64,
     elevation: f64,
 ) -> Camera {
+    orbit_camera_at(res, ranges, radius, azimuth, elevation, Vec3::zeros())
+}
+
+/// [`orbit_camera`] moved by `target`: it looks at `target` from the same
+/// direction and distance.
+pub fn orbit_camera_at(
+    res: u32,
+    ranges: &CameraRanges,
+    radius: f64,
+    azimuth: f64,
+    elevation: f64,
+    target: Vec3,
+) -> Camera {
     let fov = ranges.fov_deg.to_radians();
     let distance = ranges.distance_factor * radius / (0.5 * fov).sin();
     // Azimuth 0 looks from −Y (the front); positive azimuth moves to +X.
@@ -46,7 +63,7 @@ pub fn orbit_camera(
         -azimuth.cos() * elevation.cos(),
         elevation.sin(),
     );
-    Camera::look_at(Intrinsics::from_fov(res, res, fov), dir * distance, Vec3::zeros())
+    Camera::look_at(Intrinsics::from_fov(res, res, fov), target + dir * distance, target)
 }
 
 /// `count` random input views.
@@ -61,7 +78,14 @@ pub fn input_cameras(
         .map(|_| {
             let az = rng.random_range(ranges.azimuth_deg.0..=ranges.azimuth_deg.1).to_radians();
             let el = rng.random_range(ranges.elevation_deg.0..=ranges.elevation_deg.1).to_radians();
-            orbit_camera(res, ranges, radius, az, el)
+            // Drawn only when asked for, so plain datasets keep their stream.
+            let j = ranges.look_at_jitter;
+            let target = if j > 0.0 {
+                Vec3::from_fn(|_, _| rng.random_range(-j..=j))
+            } else {
+                Vec3::zeros()
+            };
+            orbit_camera_at(res, ranges, radius, az, el, target)
         })
         .collect()
 }

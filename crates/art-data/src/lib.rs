@@ -9,6 +9,7 @@
 
 pub mod cameras;
 pub mod categories;
+pub mod looks;
 pub mod materials;
 pub mod shapes;
 pub mod trajectory;

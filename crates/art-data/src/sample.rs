@@ -7,6 +7,7 @@
 
 use crate::cameras::{input_cameras, novel_cameras, CameraRanges};
 use crate::categories::{build_object, Category, ObjectSpec};
+use crate::looks::{degrade, restyle, Looks, LooksMode};
 use crate::trajectory::draw_states;
 use art_core::atomic::AtomicDir;
 use art_core::camera::Camera;
@@ -54,6 +55,9 @@ pub struct SampleSettings {
     pub background: [f32; 3],
     /// Radius `r` of the bounding sphere.
     pub radius: f64,
+    /// Plain looks (`cameras`, `background`, `res` and the default light as
+    /// they are) or random ones drawn per sequence ([`crate::looks`]).
+    pub looks: LooksMode,
 }
 
 impl Default for SampleSettings {
@@ -68,9 +72,13 @@ impl Default for SampleSettings {
             cameras: CameraRanges::default(),
             background: [1.0; 3],
             radius: 1.0,
+            looks: LooksMode::Plain,
         }
     }
 }
+
+/// Largest input resolution random looks may render at.
+pub const MAX_INPUT_RES: u32 = 2048;
 
 /// What writing one sample cost.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -105,6 +113,8 @@ pub fn object_for(category: Category, object_seed: u64, radius: f64) -> ObjectSp
 /// input cameras per state `cameras[t][v]`.
 #[derive(Debug, Clone)]
 pub struct Sequence {
+    /// How it is rendered (plain, or drawn for this sequence).
+    pub looks: Looks,
     pub object: ArticulatedObject,
     pub cameras: Vec<Vec<Camera>>,
     /// Extra supervision cameras per state `supervision[t][v]`.
@@ -114,6 +124,10 @@ pub struct Sequence {
 
 /// Seed-stream tag of the extra supervision cameras.
 const SUPERVISION_STREAM: u64 = 0x5355_5045_5256;
+/// Seed-stream tag of the random looks.
+const LOOKS_STREAM: u64 = 0x004C_4F4F_4B53;
+/// Seed-stream tag of the input images' noise.
+const NOISE_STREAM: u64 = 0x004E_4F49_5345;
 
 /// Draws sequence `sequence` of an object.
 pub fn sequence_for(
@@ -130,17 +144,29 @@ pub fn sequence_for(
     for (p, v) in object.parts.iter_mut().zip(values) {
         p.values = v;
     }
-    let cameras = (0..s.states)
-        .map(|_| input_cameras(&mut rng, s.views, s.res, &s.cameras, s.radius))
-        .collect();
+    // The looks from a stream of their own: the object, its states and the
+    // camera draws below are the same whatever the looks.
+    let looks = match s.looks {
+        LooksMode::Plain => Looks::plain(s.res, &s.cameras, s.background),
+        LooksMode::Random => {
+            let mut looks_rng = ChaCha8Rng::seed_from_u64(mix(sequence_seed, LOOKS_STREAM));
+            Looks::draw(&mut looks_rng, s.res, MAX_INPUT_RES)
+        }
+    };
+    restyle(&mut object, &looks);
+    let (res, ranges) = (looks.input_res, looks.cameras());
+    let cameras =
+        (0..s.states).map(|_| input_cameras(&mut rng, s.views, res, &ranges, s.radius)).collect();
     // A stream of its own, so that the inputs of a seed stay what they were
     // with or without extra supervision views.
     let mut sup_rng = ChaCha8Rng::seed_from_u64(mix(sequence_seed, SUPERVISION_STREAM));
     let supervision = (0..s.states)
-        .map(|_| input_cameras(&mut sup_rng, s.supervision, s.res, &s.cameras, s.radius))
+        .map(|_| input_cameras(&mut sup_rng, s.supervision, res, &ranges, s.radius))
         .collect();
+    // Held-out views: the settings' cameras, whatever the looks, so that
+    // every sample is scored from the same kind of viewpoint.
     let novel = novel_cameras(s.novel, s.res, &s.cameras, s.radius);
-    Sequence { object, cameras, supervision, novel }
+    Sequence { looks, object, cameras, supervision, novel }
 }
 
 /// The instances of `object` posed at state `t` (only part `only`, if given).
@@ -241,15 +267,25 @@ fn write_views(
     cameras: &[Vec<Camera>],
     s: &SampleSettings,
     prefix: &str,
+    noise_seed: u64,
 ) -> Result<Vec<FrameEntry>, DataError> {
     let obj = &seq.object;
     let inputs = prefix.is_empty();
     let mut frames = vec![];
+    let degraded = seq.looks.blur_sigma > 0.0 || seq.looks.noise_std > 0.0;
+    let mut noise = degraded.then(|| ChaCha8Rng::seed_from_u64(noise_seed));
     for (t, cams) in cameras.iter().enumerate() {
         let all = posed_instances(obj, t, None);
         for (v, cam) in cams.iter().enumerate() {
             let name = format!("s{t}_v{v}");
-            let r = w.render(renderer, &all, cam, settings);
+            let mut r = w.render(renderer, &all, cam, settings);
+            if inputs {
+                if let Some(rng) = noise.as_mut() {
+                    let (width, height) = (r.width as usize, r.height as usize);
+                    let l = &seq.looks;
+                    degrade(&mut r.rgb, width, height, l.blur_sigma, l.noise_std, rng);
+                }
+            }
             w.png(&format!("{prefix}images/{name}.png"), "image", || r.rgb_png())?;
             w.png(&format!("{prefix}masks/{name}.png"), "mask", || r.mask_png())?;
             let mut f = frame_entry(cam, format!("images/{name}.png"));
@@ -260,7 +296,7 @@ fn write_views(
                 f.depth_path = Some(format!("depth/{name}.png"));
                 f.partmask_path = Some(format!("partmasks/{name}.png"));
             }
-            let scale = s.sup_res as f64 / s.res as f64;
+            let scale = s.sup_res as f64 / cam.intrinsics.width as f64;
             let sup_cam = Camera {
                 intrinsics: cam.intrinsics.cropped_resized(0.0, 0.0, scale, s.sup_res, s.sup_res),
                 ..*cam
@@ -281,6 +317,13 @@ fn write_views(
     Ok(frames)
 }
 
+/// A seed for the noise of a sample's images, from its name (the noise is
+/// then the same whatever order samples are written in).
+fn seq_seed_of(name: &str) -> u64 {
+    name.bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01B3))
+}
+
 /// Renders and writes one sample folder at `out` (atomically).
 pub fn write_sample(
     seq: &Sequence,
@@ -295,34 +338,48 @@ pub fn write_sample(
     mkdirs(root, &["images", "masks", "depth", "partmasks", "parts", "novel/images", "gt"])?;
     let mut w = Writer { dir: root, stats: SampleStats::default() };
     let mut renderer = Renderer::new();
-    let settings = RenderSettings { background: s.background, ..Default::default() };
+    let background = seq.looks.background;
+    let settings =
+        RenderSettings { background, lighting: seq.looks.lighting(), ..Default::default() };
     let obj = &seq.object;
-    let frames = write_views(&mut w, &mut renderer, &settings, seq, &seq.cameras, s, "")?;
+    let noise_seed = mix(seq_seed_of(robot_name), NOISE_STREAM);
+    let frames =
+        write_views(&mut w, &mut renderer, &settings, seq, &seq.cameras, s, "", noise_seed)?;
     let first = seq
         .cameras
         .first()
         .and_then(|c| c.first())
         .ok_or_else(|| DataError::Invalid("a sample needs at least one view".into()))?;
     write_transforms(
-        &intrinsics_file(first, Some(obj.parts.len()), s.background, frames),
+        &intrinsics_file(first, Some(obj.parts.len()), background, frames),
         &root.join("transforms.json"),
     )?;
     if let Some(cam) = seq.supervision.iter().flatten().next() {
         mkdirs(root, &["supervise/images", "supervise/masks", "supervise/parts"])?;
-        let frames =
-            write_views(&mut w, &mut renderer, &settings, seq, &seq.supervision, s, "supervise/")?;
+        let frames = write_views(
+            &mut w,
+            &mut renderer,
+            &settings,
+            seq,
+            &seq.supervision,
+            s,
+            "supervise/",
+            noise_seed,
+        )?;
         write_transforms(
-            &intrinsics_file(cam, Some(obj.parts.len()), s.background, frames),
+            &intrinsics_file(cam, Some(obj.parts.len()), background, frames),
             &root.join("supervise/transforms.json"),
         )?;
     }
 
+    // The novel views plainly lit, as the evaluation renders meshes.
+    let plain_light = RenderSettings { background, ..Default::default() };
     let mut novel_frames = vec![];
     for t in 0..s.states {
         let all = posed_instances(obj, t, None);
         for (v, cam) in seq.novel.iter().enumerate() {
             let rel = format!("images/s{t}_v{v}.png");
-            let r = w.render(&mut renderer, &all, cam, &settings);
+            let r = w.render(&mut renderer, &all, cam, &plain_light);
             w.png(&format!("novel/{rel}"), "novel image", || r.rgb_png())?;
             let mut f = frame_entry(cam, rel);
             f.state = Some(t as i64);
@@ -331,11 +388,18 @@ pub fn write_sample(
     }
     if let Some(cam) = seq.novel.first() {
         write_transforms(
-            &intrinsics_file(cam, Some(obj.parts.len()), s.background, novel_frames),
+            &intrinsics_file(cam, Some(obj.parts.len()), background, novel_frames),
             &root.join("novel/transforms.json"),
         )?;
     }
     write_object_files(obj, &root.join("gt"), robot_name)?;
+    if seq.looks.mode == LooksMode::Random {
+        let meta = serde_json::json!({ "looks": seq.looks });
+        let path = root.join("meta.json");
+        let text = serde_json::to_string_pretty(&meta)
+            .map_err(|e| DataError::Invalid(format!("{}: {e}", path.display())))?;
+        std::fs::write(&path, text).map_err(|e| art_core::Error::io(&path, e))?;
+    }
     atomic.commit()?;
     w.stats.total_s = start.elapsed().as_secs_f64();
     Ok(w.stats)

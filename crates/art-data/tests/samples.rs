@@ -131,3 +131,69 @@ fn extra_supervision_views_leave_the_inputs_as_they_were() {
         }));
     }
 }
+
+#[test]
+fn random_looks_are_recorded_seeded_and_leave_the_object_and_its_states_alone() {
+    use art_data::looks::{Looks, LooksMode, MaterialStyle};
+    let plain = small_spec(vec![Category::Storage, Category::Microwave, Category::Laptop]);
+    let mut random = plain.clone();
+    random.sample.looks = LooksMode::Random;
+    random.sample.supervision = 1;
+    let (a, b, c) = (
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+    );
+    let out = generate(&plain, a.path(), &|_, _| {}).expect("generate");
+    generate(&random, b.path(), &|_, _| {}).expect("generate");
+    generate(&random, c.path(), &|_, _| {}).expect("generate");
+    for (job, _) in &out {
+        let name = job.name();
+        let (pa, pb) = (a.path().join(&name), b.path().join(&name));
+        // Seeded: the same files, byte for byte.
+        assert_eq!(files(&pb), files(&c.path().join(&name)), "{name}");
+        assert!(!pa.join("meta.json").exists(), "plain samples have no meta.json");
+        let meta: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(pb.join("meta.json")).expect("meta.json"))
+                .expect("json");
+        let looks: Looks = serde_json::from_value(meta["looks"].clone()).expect("looks");
+        assert_eq!(looks.mode, LooksMode::Random);
+        // What the capture says is what the looks drew.
+        let cap = Capture::read(&pb).expect("capture");
+        assert_eq!(cap.background, looks.background);
+        let k = cap.frames[0].camera.intrinsics;
+        assert_eq!((k.width, k.height), (looks.input_res, looks.input_res));
+        let want_fov = 2.0 * (0.5 * k.height as f64 / k.fl_y).atan();
+        assert!((want_fov.to_degrees() - looks.fov_deg).abs() < 1e-6);
+        for f in &cap.frames {
+            assert_eq!(image::image_dimensions(&f.part_images[0]).expect("dims"), (64, 64));
+            assert_eq!(image::image_dimensions(&f.image).expect("dims"), (k.width, k.height));
+        }
+        // The object and its states are the plain sample's: the same
+        // kinematics and geometry, only the textures restyled.
+        let (ga, gb) = (
+            read_parts_json(&pa.join("gt/parts.json"), true).expect("gt"),
+            read_parts_json(&pb.join("gt/parts.json"), true).expect("gt"),
+        );
+        assert_eq!(ga.parts.len(), gb.parts.len());
+        for (p, q) in ga.parts.iter().zip(&gb.parts) {
+            assert_eq!((p.bbox, p.joint, &p.values), (q.bbox, q.joint, &q.values));
+            let (mp, mq) = (p.mesh.as_ref().expect("mesh"), q.mesh.as_ref().expect("mesh"));
+            assert_eq!(mp.positions, mq.positions);
+            // (A flat colour of a part that was plain already is itself.)
+            match looks.materials {
+                MaterialStyle::Procedural => assert_eq!(mp.texture, mq.texture, "{name}"),
+                MaterialStyle::Flat => {}
+                _ => assert_ne!(mp.texture, mq.texture, "{name}"),
+            }
+        }
+        // The novel views keep the settings' cameras.
+        let (na, nb) = (
+            Capture::read(pa.join("novel")).expect("novel"),
+            Capture::read(pb.join("novel")).expect("novel"),
+        );
+        for (x, y) in na.frames.iter().zip(&nb.frames) {
+            assert_eq!(x.camera.world_from_camera, y.camera.world_from_camera);
+        }
+    }
+}

@@ -39,7 +39,7 @@ pub use encode::{
     PNG_COMPRESSION, PNG_FILTER,
 };
 pub use render::{
-    render, Lighting, MeshInstance, Render, RenderSettings, Renderer, BACKGROUND_PART,
+    face_light, render, Lighting, MeshInstance, Render, RenderSettings, Renderer, BACKGROUND_PART,
 };
 
 /// Re-exported for [`encode_png_with`].

@@ -48,8 +48,11 @@ impl<'a> MeshInstance<'a> {
     }
 }
 
-/// Fixed ambient plus one directional light, flat Lambert shading:
-/// `albedo · (ambient + diffuse · max(0, n·l))`.
+/// Fixed ambient plus one directional light, flat shading per face
+/// ([`face_light`]): Lambert, `albedo · (ambient + diffuse · max(0, n·l))`,
+/// plus, where `specular > 0`, a white Blinn–Phong highlight
+/// `specular · max(0, n·h)^shininess` with `h` halfway between the light
+/// and the direction to the camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lighting {
     pub ambient: f32,
@@ -57,18 +60,44 @@ pub struct Lighting {
     /// Unit direction from the surface towards the light, in the world frame
     /// (normalised again on use).
     pub direction_to_light: Vec3,
+    /// Strength of the highlight (0: none, the default).
+    pub specular: f32,
+    /// Blinn–Phong exponent of the highlight.
+    pub shininess: f32,
 }
 
 impl Default for Lighting {
     /// Ambient 0.45, diffuse 0.6, light from the front (−Y), left (−X) and
-    /// above (+Z): direction `(−1, −2, 2)/3`.
+    /// above (+Z): direction `(−1, −2, 2)/3`; no highlight.
     fn default() -> Self {
         Lighting {
             ambient: 0.45,
             diffuse: 0.6,
             direction_to_light: Vec3::new(-1.0, -2.0, 2.0) / 3.0,
+            specular: 0.0,
+            shininess: 32.0,
         }
     }
+}
+
+/// The light of one face ([`Lighting`]): `(shade, highlight)` for the unit
+/// normal `n` turned towards the camera, the unit direction `l` to the light
+/// and the unit direction `v` from the face to the camera (all in one
+/// frame). A face's colour is `albedo · shade + highlight`, clamped.
+pub fn face_light(lighting: &Lighting, n: [f64; 3], l: [f64; 3], v: [f64; 3]) -> (f32, f32) {
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let cos = dot(n, l).max(0.0) as f32;
+    let shade = lighting.ambient + lighting.diffuse * cos;
+    if lighting.specular <= 0.0 {
+        return (shade, 0.0);
+    }
+    let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
+    let len = dot(h, h).sqrt();
+    if len.is_nan() || len <= 1e-12 {
+        return (shade, 0.0);
+    }
+    let nh = (dot(n, h) / len).max(0.0) as f32;
+    (shade, lighting.specular * nh.powf(lighting.shininess))
 }
 
 /// How to render.
@@ -191,6 +220,8 @@ struct Prim {
     albedo: Albedo,
     /// Lighting factor `ambient + diffuse · max(0, n·l)`.
     shade: f32,
+    /// The highlight added to the lit colour ([`face_light`]).
+    highlight: f32,
     base: [f32; 3],
     /// Pixel position the attribute planes are relative to (vertex 0).
     origin: [f32; 2],
@@ -463,10 +494,19 @@ impl Renderer {
             }
             let plane_d = dot(&n, &v[0].cam);
             let facing = if plane_d > 0.0 { -1.0 } else { 1.0 };
-            let cos = (facing * dot(&n, &light) / len).max(0.0) as f32;
-            let shade = lighting.ambient + lighting.diffuse * cos;
+            let (shade, highlight) = if lighting.specular > 0.0 {
+                let unit = n.map(|c| facing * c / len);
+                let centre: [f64; 3] =
+                    std::array::from_fn(|i| (v[0].cam[i] + v[1].cam[i] + v[2].cam[i]) / 3.0);
+                let d = dot(&centre, &centre).sqrt().max(1e-12);
+                face_light(lighting, unit, light, centre.map(|c| -c / d))
+            } else {
+                // The Lambert term alone, as it always was (bit for bit).
+                let cos = (facing * dot(&n, &light) / len).max(0.0) as f32;
+                (lighting.ambient + lighting.diffuse * cos, 0.0)
+            };
             let albedo = match kind {
-                Albedo::Flat(c) => Albedo::Flat(c.map(|c| (c * shade).clamp(0.0, 1.0))),
+                Albedo::Flat(c) => Albedo::Flat(c.map(|c| (c * shade + highlight).clamp(0.0, 1.0))),
                 other => other,
             };
             let uv = idx.map(|i| uvs.map_or([0.0; 2], |u| u[i]));
@@ -476,6 +516,7 @@ impl Renderer {
                 part: inst.part,
                 albedo,
                 shade,
+                highlight,
                 base: mesh.base_color,
                 origin: [0.0; 2],
                 planes: [[0.0; 3]; 6],

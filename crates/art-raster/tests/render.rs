@@ -369,6 +369,52 @@ fn two_sided_flat_lambert() {
     assert!((centre(&back, from_behind) - 0.5 * 0.45).abs() < 1e-5);
 }
 
+/// The Blinn–Phong highlight of a flat face: [`art_raster::face_light`] on
+/// analytic unit vectors (head-on with the light behind the camera: `n·h =
+/// 1`, the full `specular`; light at 90° to the view: `h` at 45°), and the
+/// renderer adding it to the lit colour with the view direction of each
+/// triangle's centroid; without a highlight nothing changes.
+#[test]
+fn flat_highlight_is_blinn_phong() {
+    let head_on = Lighting {
+        direction_to_light: Vec3::new(0.0, -1.0, 0.0),
+        ambient: 0.2,
+        diffuse: 0.6,
+        specular: 0.3,
+        shininess: 8.0,
+    };
+    let (n, v) = ([0.0, -1.0, 0.0], [0.0, -1.0, 0.0]);
+    let (shade, highlight) = art_raster::face_light(&head_on, n, [0.0, -1.0, 0.0], v);
+    assert!((shade - 0.8).abs() < 1e-6 && (highlight - 0.3).abs() < 1e-6);
+    let (shade, highlight) = art_raster::face_light(&head_on, n, [1.0, 0.0, 0.0], v);
+    assert!((shade - 0.2).abs() < 1e-6);
+    assert!((highlight - 0.3 * 0.5f32.sqrt().powf(8.0)).abs() < 1e-6, "{highlight}");
+
+    let face = quad(
+        [[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]],
+        [[0.0; 2]; 4],
+        [0.25, 0.25, 0.25],
+    );
+    let eye = Vec3::new(0.0, -4.0, 0.0);
+    let cam = camera(32, eye, Vec3::zeros());
+    let centre = |lighting: Lighting| {
+        let settings = RenderSettings { lighting, supersample: 1, ..Default::default() };
+        pixel(&render(&[MeshInstance::new(&face, 0)], &cam, &settings), 16, 16)[0]
+    };
+    // Both triangles' centroids are (±1/3, 0, ∓1/3) from the centre: the
+    // same highlight either side of the diagonal.
+    let to_eye = (eye - Vec3::new(1.0 / 3.0, 0.0, -1.0 / 3.0)).normalize();
+    for light in [Vec3::new(0.0, -1.0, 0.0), Vec3::new(1.0, 0.0, 0.0)] {
+        let lighting = Lighting { direction_to_light: light, ..head_on };
+        let (shade, highlight) =
+            art_raster::face_light(&lighting, n, [light.x, light.y, light.z], to_eye.into());
+        let want = 0.25 * shade + highlight;
+        assert!((centre(lighting) - want).abs() < 1e-4, "{} vs {want}", centre(lighting));
+        let dull = Lighting { specular: 0.0, ..lighting };
+        assert!((centre(dull) - 0.25 * shade).abs() < 1e-4);
+    }
+}
+
 #[test]
 fn posed_mesh_renders_like_the_transformed_mesh() {
     let b = Aabb { center: Vec3::new(0.1, 0.0, 0.2), size: Vec3::new(0.6, 0.4, 0.5) };
@@ -568,6 +614,7 @@ fn texture_and_vertex_colours_multiply() {
             ambient: 1.0,
             diffuse: 0.0,
             direction_to_light: Vec3::z(),
+            ..Default::default()
         },
         ..Default::default()
     };

@@ -44,9 +44,17 @@ pub struct Args {
     /// Per-part supervision resolution (default: 2 × --res; 8 to 2048 px).
     #[arg(long, value_parser = crate::args::within::<u32>(8, crate::args::MAX_RES))]
     pub sup_res: Option<u32>,
-    /// Background colour, R,G,B in [0, 1].
+    /// Background colour, R,G,B in [0, 1] (plain looks; random looks draw
+    /// their own).
     #[arg(long, value_delimiter = ',', default_value = "1,1,1")]
     pub background: Vec<f32>,
+    /// How samples look: `random` draws light, materials, background,
+    /// cameras, input resolution (0.75–1.5 × --res), blur and noise per
+    /// sequence and writes them to the sample's meta.json; `plain` is one
+    /// light, procedural textures and clean images (default: random for the
+    /// train split, plain otherwise).
+    #[arg(long, value_enum)]
+    pub looks: Option<crate::args::Looks>,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -76,6 +84,14 @@ pub fn run(args: Args) -> Result<()> {
         res: args.res,
         sup_res: args.sup_res.unwrap_or(2 * args.res),
         background: [args.background[0], args.background[1], args.background[2]],
+        looks: args
+            .looks
+            .unwrap_or(if split == Split::Train {
+                crate::args::Looks::Random
+            } else {
+                crate::args::Looks::Plain
+            })
+            .into(),
         ..Default::default()
     };
     let spec = DatasetSpec {

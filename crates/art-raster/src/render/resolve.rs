@@ -138,6 +138,8 @@ impl Renderer {
             }
             _ => texture,
         };
-        std::array::from_fn(|ch| (prim.base[ch] * albedo[ch] * prim.shade).clamp(0.0, 1.0))
+        std::array::from_fn(|ch| {
+            (prim.base[ch] * albedo[ch] * prim.shade + prim.highlight).clamp(0.0, 1.0)
+        })
     }
 }
