@@ -486,10 +486,16 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
         "rays=64",
         "--refine-set",
         "eval_stride=8",
+        "--looks",
         "-o",
         s(&out),
     ]);
     assert!(printed.contains("## Overall: model vs mean-prior baseline"), "{printed}");
+    assert!(printed.contains("## Shift: plain vs random looks"), "{printed}");
+    assert!(out.join("looks-metrics.jsonl").is_file());
+    let shifted: Vec<_> =
+        std::fs::read_dir(out.join("data-looks")).expect("ls").flatten().collect();
+    assert!(!shifted.is_empty() && shifted.iter().all(|e| e.path().join("meta.json").is_file()));
     assert!(printed.contains("## Overall: feed-forward vs refined"), "{printed}");
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(out.join("metrics.jsonl"))
         .expect("metrics.jsonl")

@@ -22,6 +22,9 @@ pub struct ReportInfo {
     pub seconds: f64,
     /// The samples that could not be reconstructed or scored.
     pub failures: Vec<Failure>,
+    /// With `art benchmark --looks`: the model on the same samples
+    /// rendered again with random looks (the shift report).
+    pub looks: Option<Vec<Record>>,
 }
 
 /// Metrics drawn as histograms and per-category bars, with their plot names.
@@ -38,7 +41,8 @@ fn column(key: &str) -> usize {
     COLUMNS.iter().position(|c| c.key == key).unwrap_or(0)
 }
 
-fn model_summary(records: &[Record]) -> Summary {
+/// The model's metrics of `records`, per category and overall.
+pub fn model_summary(records: &[Record]) -> Summary {
     summarise(&records.iter().map(|r| (r.category.clone(), r.model)).collect::<Vec<_>>())
 }
 
@@ -129,6 +133,25 @@ pub fn report_markdown(records: &[Record], info: &ReportInfo) -> String {
             ("Feed-forward", "feed-forward", &model),
             ("Refined", "refined", r),
         ));
+    }
+    if let Some(looks) = info.looks.as_deref().filter(|l| !l.is_empty()) {
+        let shifted = model_summary(looks);
+        md.push_str("## Shift: plain vs random looks (`--looks`)\n\n");
+        md.push_str(&format!(
+            "The same {} samples rendered again with random looks (`art generate --looks \
+             random`: light, materials, background, cameras, input resolution, blur and \
+             noise; the same objects, states and held-out views), reconstructed by the same \
+             weights. How much worse the right column is, is how much the model depends on \
+             the look it was trained on.\n\n",
+            looks.len()
+        ));
+        md.push_str(&comparison(
+            ("Plain looks", "plain", &model),
+            ("Random looks", "random looks", &shifted),
+        ));
+        md.push_str("### Model, random looks\n\n");
+        md.push_str(&shifted.to_markdown());
+        md.push('\n');
     }
     md.push_str("## Model\n\n");
     md.push_str(&model.to_markdown());
@@ -244,6 +267,7 @@ mod tests {
             baseline_data: Some("train".into()),
             seconds: 2.0,
             failures: vec![Failure { sample: "bucket_0_s0".into(), failed: "broken".into() }],
+            looks: Some(vec![record("laptop", 0.6, 0.5)]),
         };
         let md = report_markdown(&records, &info);
         let giou = md.lines().find(|l| l.starts_with("| gIoU dist↓ |")).expect("giou row");
@@ -254,6 +278,9 @@ mod tests {
         assert!(md.contains("| laptop | 1 |"));
         assert!(md.contains("3 samples") && md.contains("1 of 3 samples failed"), "{md}");
         assert!(md.contains("- `bucket_0_s0`: broken"), "{md}");
+        let shift = md.split("## Shift: plain vs random looks").nth(1).expect("shift section");
+        let giou = shift.lines().find(|l| l.starts_with("| gIoU dist↓ |")).expect("giou row");
+        assert!(giou.ends_with("| plain |"), "{giou}"); // 0.3 < 0.6
     }
 
     #[test]
@@ -266,6 +293,7 @@ mod tests {
             baseline_data: None,
             seconds: 1.0,
             failures: vec![],
+            looks: None,
         };
         let files = write_report(&records, &info, dir.path()).expect("report");
         assert_eq!(files.len(), 1 + 2 * PLOTTED.len());

@@ -10,6 +10,7 @@
 //! [`SPLIT_SIZE`] objects per category.
 
 use crate::categories::Category;
+use crate::looks::LooksMode;
 use crate::sample::{sequence_for, write_sample, DataError, SampleSettings, SampleStats};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -73,6 +74,84 @@ impl Job {
     pub fn name(&self) -> String {
         format!("{}_{:07}_s{}", self.category.name(), self.object_seed, self.sequence)
     }
+}
+
+impl Job {
+    /// The job a sample folder was written by, from its name
+    /// (`category_seed_sN`, as [`Job::name`] makes it).
+    pub fn from_name(name: &str) -> Option<Job> {
+        let (rest, sequence) = name.rsplit_once("_s")?;
+        let (category, seed) = rest.rsplit_once('_')?;
+        Some(Job {
+            category: Category::from_name(category)?,
+            object_seed: seed.parse().ok()?,
+            sequence: sequence.parse().ok()?,
+        })
+    }
+}
+
+/// The settings a sample folder was written with, read back from it (its
+/// captures, image sizes and ground truth): views and states from
+/// `transforms.json`, the resolutions from its images, the novel and extra
+/// supervision views from their captures. Camera ranges are the default
+/// ones (`art generate` has no flags for them) and the looks plain; a
+/// random-looks sample's `--res` is read from its novel views.
+pub fn settings_of_sample(dir: &Path) -> Result<SampleSettings, DataError> {
+    use art_core::formats::capture::Capture;
+    let cap = Capture::read(dir)?;
+    let states = cap.state_count.max(1);
+    let per_state = |c: &Capture| c.frames.len() / c.state_count.max(1);
+    let first = &cap.frames[0];
+    let sup_res = match first.part_images.first() {
+        Some(p) => {
+            image::image_dimensions(p)
+                .map_err(|e| DataError::Invalid(format!("{}: {e}", p.display())))?
+                .0
+        }
+        None => 2 * first.camera.intrinsics.width,
+    };
+    // The novel views are at the settings' resolution whatever the looks
+    // (random looks render the inputs at their own).
+    let novel_dir = dir.join("novel");
+    let (novel, res) = if novel_dir.join("transforms.json").is_file() {
+        let c = Capture::read(&novel_dir)?;
+        (per_state(&c), c.frames[0].camera.intrinsics.width)
+    } else {
+        (0, first.camera.intrinsics.width)
+    };
+    let sup = dir.join("supervise");
+    let supervision =
+        if sup.join("transforms.json").is_file() { per_state(&Capture::read(&sup)?) } else { 0 };
+    let gt = art_core::formats::parts_json::read_parts_json(&dir.join("gt/parts.json"), false)?;
+    Ok(SampleSettings {
+        views: cap.frames.len() / states,
+        states,
+        novel,
+        supervision,
+        res,
+        sup_res,
+        background: cap.background,
+        radius: gt.radius,
+        ..SampleSettings::default()
+    })
+}
+
+/// Writes the sample at `sample` again into `out` with other `looks`: the
+/// same object, states and camera directions (a sample's randomness comes
+/// from its name alone), rendered as `looks` says. With
+/// `LooksMode::Plain` a plain sample is written again byte for byte.
+pub fn write_with_looks(sample: &Path, out: &Path, looks: LooksMode) -> Result<(), DataError> {
+    let name = sample.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let job = Job::from_name(&name).ok_or_else(|| {
+        DataError::Invalid(format!(
+            "{}: not a generated sample's name (category_seed_sN), so it cannot be rendered again",
+            sample.display()
+        ))
+    })?;
+    let settings = SampleSettings { looks, ..settings_of_sample(sample)? };
+    let seq = sequence_for(job.category, job.object_seed, job.sequence, &settings);
+    write_sample(&seq, &settings, &name, out)?;
+    Ok(())
 }
 
 /// Every job of a spec, in a fixed order.

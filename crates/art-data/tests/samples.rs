@@ -197,3 +197,36 @@ fn random_looks_are_recorded_seeded_and_leave_the_object_and_its_states_alone() 
         }
     }
 }
+
+#[test]
+fn a_sample_is_written_again_from_its_name_alone_with_other_looks() {
+    use art_data::dataset::{settings_of_sample, write_with_looks, Job};
+    use art_data::looks::LooksMode;
+    let mut spec = small_spec(vec![Category::Fridge]);
+    spec.sample.supervision = 1;
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = generate(&spec, &dir.path().join("plain"), &|_, _| {}).expect("generate");
+    let name = out[0].0.name();
+    assert_eq!(Job::from_name(&name).map(|j| j.name()), Some(name.clone()));
+    assert_eq!(Job::from_name("drawer-cabinet_2000003_s1").map(|j| j.object_seed), Some(2000003));
+    assert!(Job::from_name("my-capture").is_none());
+    let sample = dir.path().join("plain").join(&name);
+    assert_eq!(settings_of_sample(&sample).expect("settings"), spec.sample);
+    // Plain again: byte for byte; random: the same object, other looks.
+    let again = dir.path().join("again").join(&name);
+    write_with_looks(&sample, &again, LooksMode::Plain).expect("plain");
+    assert_eq!(files(&sample), files(&again));
+    let random = dir.path().join("random").join(&name);
+    write_with_looks(&sample, &random, LooksMode::Random).expect("random");
+    assert!(random.join("meta.json").is_file());
+    let gt = |d: &Path| read_parts_json(&d.join("gt/parts.json"), false).expect("gt");
+    assert_eq!(gt(&sample).parts.len(), gt(&random).parts.len());
+    let mut settings = settings_of_sample(&random).expect("settings");
+    assert_eq!(settings.res, spec.sample.res, "read from the novel views");
+    // (its background is the one its looks drew)
+    (settings.looks, settings.background) = (LooksMode::Plain, spec.sample.background);
+    assert_eq!(settings, spec.sample);
+    let err = write_with_looks(dir.path(), &dir.path().join("x"), LooksMode::Random)
+        .expect_err("not a sample");
+    assert!(err.to_string().contains("not a generated sample"), "{err}");
+}

@@ -1,6 +1,7 @@
 //! `art benchmark`: reconstruct and evaluate every sample of a dataset split
 //! beside the mean-prior baseline; writes OUT/metrics.jsonl, OUT/report.md,
-//! OUT/*.png and OUT/recon/<sample>/ (the reconstructions).
+//! OUT/*.png and OUT/recon/<sample>/ (the reconstructions); with --looks the
+//! same samples rendered with random looks beside them.
 
 use super::common::{progress_bar, weights_or_bundled};
 use anyhow::{Context, Result};
@@ -35,6 +36,12 @@ pub struct Args {
     /// --refine-set`); repeatable.
     #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
     pub refine_set: Vec<String>,
+    /// Also render every sample again with random looks (`art generate
+    /// --looks random`: the same objects, states and held-out views) into
+    /// OUT/data-looks/, reconstruct those into OUT/recon-looks/, and report
+    /// plain and random looks side by side (the shift report).
+    #[arg(long)]
+    pub looks: bool,
     /// Skip LPIPS (faster).
     #[arg(long)]
     pub no_lpips: bool,
@@ -100,6 +107,8 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
     )?;
     bar.finish_and_clear();
     write_metrics_jsonl(&results, &dir.path().join("metrics.jsonl"))?;
+    let looks =
+        if a.looks { Some(shift_records(&samples, &weights, &opts, dir.path())?) } else { None };
     let (mut records, mut failures) = (vec![], vec![]);
     for r in results {
         match r {
@@ -116,6 +125,7 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
         baseline_data: a.baseline_data.as_ref().map(|d| d.display().to_string()),
         seconds: started.elapsed().as_secs_f64(),
         failures,
+        looks,
     };
     write_report(&records, &info, dir.path())?;
     let out = dir.commit()?;
@@ -128,4 +138,40 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
         info.failures.len()
     );
     Ok(())
+}
+
+/// `--looks`: the samples rendered again with random looks into
+/// `out/data-looks/`, benchmarked into `out/recon-looks/` and
+/// `out/looks-metrics.jsonl` (the model only; refined as well with
+/// `--refine`); returns the records that scored.
+fn shift_records(
+    samples: &[PathBuf],
+    weights: &art_recon::Weights,
+    opts: &art_bench::run::BenchOptions,
+    out: &Path,
+) -> Result<Vec<art_bench::run::Record>> {
+    use art_bench::run::{run_benchmark, write_metrics_jsonl};
+    let data = out.join("data-looks");
+    let bar = progress_bar(samples.len() as u64, "rendering with random looks {msg}");
+    let mut shifted = Vec::with_capacity(samples.len());
+    for s in samples {
+        let name = s.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+        let target = data.join(&name);
+        // A sample that cannot be rendered again (a broken one, or not
+        // generated) is left out of the shift report, as it is of the tables.
+        match art_data::dataset::write_with_looks(s, &target, art_data::looks::LooksMode::Random) {
+            Ok(()) => shifted.push(target),
+            Err(e) => eprintln!("{}: not rendered with random looks: {e}", s.display()),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let bar = progress_bar(samples.len() as u64, "samples, random looks ({eta} left) {msg}");
+    let results = run_benchmark(&shifted, weights, None, opts, &out.join("recon-looks"), &|s| {
+        bar.inc(1);
+        bar.set_message(s.to_string());
+    })?;
+    bar.finish_and_clear();
+    write_metrics_jsonl(&results, &out.join("looks-metrics.jsonl"))?;
+    Ok(results.into_iter().filter_map(|r| r.ok()).collect())
 }
