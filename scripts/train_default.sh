@@ -9,6 +9,8 @@ set -euo pipefail
 work=${1:-runs}
 art=${ART:-target/release/art}
 mkdir -p "$work"
+# The seven categories the bundled weights know (`all` now has more).
+original=laptop,dishwasher,fridge,drawer-cabinet,bucket,microwave,storage
 # Training split: 7 articulated categories × 400 objects × 2 sequences, and
 # 400 static objects for pre-training; 64² inputs and supervision, 4 views
 # per state, no novel views (training never reads them). No extra
@@ -16,26 +18,26 @@ mkdir -p "$work"
 # train split's default is now 8 per state; docs/experiments.md), and plain
 # looks (the train split's default is now random looks): this script
 # reproduces it.
-"$art" generate --category all --count 400 --sequences 2 --views 4 --novel 0 \
+"$art" generate --category "$original" --count 400 --sequences 2 --views 4 --novel 0 \
   --supervision-views 0 --looks plain --res 64 --sup-res 64 -o "$work/data-train"
 "$art" generate --category static --count 400 --views 4 --novel 0 \
   --supervision-views 0 --looks plain --res 64 --sup-res 64 -o "$work/data-static"
 # Test split (seeds training never touches), with novel views for PSNR.
-"$art" generate --category all --count 15 --split test --views 4 --novel 4 \
+"$art" generate --category "$original" --count 15 --split test --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-test"
 # Validation split, the same size (its own seed range): where variants of a
 # stage are compared, so that the test split only reports.
-"$art" generate --category all --count 15 --split val --views 4 --novel 4 \
+"$art" generate --category "$original" --count 15 --split val --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-val"
 # A larger validation set, 50 more objects per category from the validation
 # seed range (15-64): the 105-sample splits decide motion-type accuracy by a
 # few storage parts, so variants are also compared here.
-"$art" generate --category all --count 50 --seed 15 --split val --views 4 --novel 4 \
+"$art" generate --category "$original" --count 50 --seed 15 --split val --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-val-large"
 # A larger test split (session 13), 50 more objects per category from the
 # test seed range (15-64), and the report of record over all 455 test
 # samples: a folder that links both test folders' samples.
-"$art" generate --category all --count 50 --seed 15 --split test --views 4 --novel 4 \
+"$art" generate --category "$original" --count 50 --seed 15 --split test --views 4 --novel 4 \
   --res 64 --sup-res 64 -o "$work/data-test-large"
 mkdir -p "$work/data-test-all"
 for sample in "$work"/data-test/*/ "$work"/data-test-large/*/; do

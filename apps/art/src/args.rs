@@ -152,6 +152,12 @@ pub enum Category {
     Bucket,
     Microwave,
     Storage,
+    Oven,
+    WashingMachine,
+    TrashCan,
+    Toilet,
+    Door,
+    SlidingWindow,
     /// Objects without joints (pre-training).
     Static,
 }
@@ -169,6 +175,12 @@ impl Category {
             Category::Bucket => vec![C::Bucket],
             Category::Microwave => vec![C::Microwave],
             Category::Storage => vec![C::Storage],
+            Category::Oven => vec![C::Oven],
+            Category::WashingMachine => vec![C::WashingMachine],
+            Category::TrashCan => vec![C::TrashCan],
+            Category::Toilet => vec![C::Toilet],
+            Category::Door => vec![C::Door],
+            Category::SlidingWindow => vec![C::SlidingWindow],
             Category::Static => vec![C::Static],
         }
     }

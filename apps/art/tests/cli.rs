@@ -132,6 +132,13 @@ fn generate_and_preview_a_small_dataset() {
         let sample = std::fs::read_dir(&out).expect("ls").flatten().next().expect("sample").path();
         assert_eq!(sample.join("meta.json").is_file(), meta, "{split} {looks:?}");
     }
+    // A list of categories (the new ones among them).
+    let list = dir.path().join("list");
+    let mut args = vec!["generate", "--category", "oven,toilet,oven", "--split", "test"];
+    args.extend(small);
+    args.extend(["-o", s(&list)]);
+    let printed = ok(&args);
+    assert!(printed.contains("generated 2 samples"), "{printed}");
     let err = fails(&["generate", "--looks", "fancy", "-o", s(&data)]);
     assert!(err.contains("--looks") && err.contains("random"), "{err}");
 }

@@ -67,8 +67,7 @@ impl OverfitSpec {
     /// The setting: one dishwasher (4 parts), or with `all` one
     /// object per articulated category, 1,500 steps.
     pub fn new(all: bool, steps: usize) -> Self {
-        let categories =
-            if all { Category::ARTICULATED.to_vec() } else { vec![Category::Dishwasher] };
+        let categories = if all { Category::ORIGINAL.to_vec() } else { vec![Category::Dishwasher] };
         OverfitSpec {
             categories,
             steps,

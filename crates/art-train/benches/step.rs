@@ -21,7 +21,7 @@ fn main() {
     let root = tempfile::tempdir().expect("tmp");
     let data = root.path().join("data");
     let spec = DatasetSpec {
-        categories: Category::ARTICULATED.to_vec(),
+        categories: Category::ORIGINAL.to_vec(),
         count: 2,
         seed: 0,
         split: Split::Train,

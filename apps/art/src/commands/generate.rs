@@ -9,9 +9,9 @@ use std::path::PathBuf;
 /// Arguments of `art generate`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A category, or `all` (every articulated category).
-    #[arg(long, value_enum, default_value_t = crate::args::Category::All)]
-    pub category: crate::args::Category,
+    /// Categories, comma-separated, or `all` (every articulated category).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
+    pub category: Vec<crate::args::Category>,
     /// Objects per category.
     #[arg(long, default_value_t = 10, value_parser = crate::args::at_least_one::<u64>())]
     pub count: u64,
@@ -68,7 +68,12 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     use art_data::dataset::{generate, DatasetSpec, Outcome, Split};
-    let categories = args.category.categories();
+    let mut categories: Vec<art_data::Category> = vec![];
+    for c in args.category.iter().flat_map(|c| c.categories()) {
+        if !categories.contains(&c) {
+            categories.push(c);
+        }
+    }
     let split = Split::from(args.split);
     if args.background.len() != 3 || args.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
         bail!("--background: expected R,G,B in [0, 1], got {:?}", args.background);

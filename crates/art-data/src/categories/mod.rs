@@ -5,6 +5,7 @@
 
 mod appliances;
 mod furniture;
+mod household;
 mod small;
 mod static_parts;
 
@@ -24,13 +25,21 @@ pub enum Category {
     Bucket,
     Microwave,
     Storage,
+    Oven,
+    WashingMachine,
+    TrashCan,
+    Toilet,
+    Door,
+    SlidingWindow,
     /// Static multi-part objects for pre-training (no joints).
     Static,
 }
 
 impl Category {
-    /// Every articulated category (`--category all`).
-    pub const ARTICULATED: [Category; 7] = [
+    /// The first seven articulated categories, those the bundled weights
+    /// were trained on (the demo, the overfit benchmark's seven objects and
+    /// `scripts/train_default.sh` keep to them).
+    pub const ORIGINAL: [Category; 7] = [
         Category::Laptop,
         Category::Dishwasher,
         Category::Fridge,
@@ -38,6 +47,24 @@ impl Category {
         Category::Bucket,
         Category::Microwave,
         Category::Storage,
+    ];
+
+    /// Every articulated category (`--category all`): the original seven,
+    /// then the household objects added after them.
+    pub const ARTICULATED: [Category; 13] = [
+        Category::Laptop,
+        Category::Dishwasher,
+        Category::Fridge,
+        Category::DrawerCabinet,
+        Category::Bucket,
+        Category::Microwave,
+        Category::Storage,
+        Category::Oven,
+        Category::WashingMachine,
+        Category::TrashCan,
+        Category::Toilet,
+        Category::Door,
+        Category::SlidingWindow,
     ];
 
     pub fn name(self) -> &'static str {
@@ -49,6 +76,12 @@ impl Category {
             Category::Bucket => "bucket",
             Category::Microwave => "microwave",
             Category::Storage => "storage",
+            Category::Oven => "oven",
+            Category::WashingMachine => "washing-machine",
+            Category::TrashCan => "trash-can",
+            Category::Toilet => "toilet",
+            Category::Door => "door",
+            Category::SlidingWindow => "sliding-window",
             Category::Static => "static",
         }
     }
@@ -96,6 +129,12 @@ pub fn build_object(category: Category, rng: &mut impl Rng, radius: f64) -> Obje
         Category::Microwave => appliances::microwave(rng),
         Category::DrawerCabinet => furniture::drawer_cabinet(rng),
         Category::Storage => furniture::storage(rng),
+        Category::Oven => household::oven(rng),
+        Category::WashingMachine => household::washing_machine(rng),
+        Category::TrashCan => household::trash_can(rng),
+        Category::Toilet => household::toilet(rng),
+        Category::Door => household::door_in_frame(rng),
+        Category::SlidingWindow => household::sliding_window(rng),
         Category::Static => static_parts::assembly(rng),
     };
     let parts = raw
