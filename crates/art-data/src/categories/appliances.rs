@@ -3,7 +3,7 @@
 //! (side-hinged door, control panel).
 
 use super::furniture::{body, door, Cell, FrontStyle, HingeEdge};
-use super::{aabb, builder, glass_color, hinge, pick, slide, RawObject, RawPart};
+use super::{aabb, add_gated_rack, builder, glass_color, hinge, pick, RawObject, RawPart};
 use crate::materials::Surface;
 use crate::shapes::{handle_boxes, HandleStyle};
 use art_core::Vec3;
@@ -50,11 +50,12 @@ pub(crate) fn dishwasher(rng: &mut impl Rng) -> RawObject {
         [0.75; 3],
         (0.45 * PI, 0.5 * PI),
     );
-    let mut parts =
-        vec![RawPart { name: "base".into(), mesh: base.finish(), joint: None }, door_part];
+    let mut raw = RawObject {
+        parts: vec![RawPart { name: "base".into(), mesh: base.finish(), joint: None }, door_part],
+        requires: vec![],
+    };
     let rack_color = [0.7, 0.72, 0.75];
     let racks = rng.random_range(1..=2);
-    let mut requires = vec![];
     for (k, z) in [0.1, 0.45 * h].into_iter().take(racks).enumerate() {
         let mut rb = builder(rng, Surface::Metal, 0.6);
         let (x0, x1) = (-0.5 * w + wall + 0.015, 0.5 * w - wall - 0.015);
@@ -75,16 +76,10 @@ pub(crate) fn dishwasher(rng: &mut impl Rng) -> RawObject {
             let y = y0 + (y1 - y0) * i as f64 / 8.0;
             rb.flat_box(&aabb([x0, y - 0.003, z0], [x1, y + 0.003, z0 + 0.06]), rack_color);
         }
-        let name = format!("rack_{k}");
-        let max = (y1 - y0) * rng.random_range(0.55..0.8);
-        parts.push(RawPart {
-            name: name.clone(),
-            mesh: rb.finish(),
-            joint: Some(slide(-Vec3::y(), max)),
-        });
-        requires.push((name, "door".to_string(), 0.9));
+        let travel = (y1 - y0) * rng.random_range(0.55..0.8);
+        add_gated_rack(&mut raw, k, rb.finish(), travel, "door");
     }
-    RawObject { parts, requires }
+    raw
 }
 
 /// Beverage refrigerator: a tall body with shelves, one side-hinged door,

@@ -6,7 +6,7 @@
 //! window. Real proportions in metres; `build_object` normalises them.
 
 use super::furniture::{body, door, Cell, FrontStyle, HingeEdge};
-use super::{aabb, builder, glass_color, hinge, pick, slide, RawObject, RawPart};
+use super::{aabb, add_gated_rack, builder, glass_color, hinge, pick, slide, RawObject, RawPart};
 use crate::materials::Surface;
 use crate::shapes::{handle_boxes, lathe, HandleStyle};
 use art_core::nalgebra::{Translation3, UnitQuaternion};
@@ -72,9 +72,10 @@ pub(crate) fn oven(rng: &mut impl Rng) -> RawObject {
         [0.8; 3],
         (0.45 * PI, 0.5 * PI),
     );
-    let mut parts =
-        vec![RawPart { name: "base".into(), mesh: base.finish(), joint: None }, door_part];
-    let mut requires = vec![];
+    let mut raw = RawObject {
+        parts: vec![RawPart { name: "base".into(), mesh: base.finish(), joint: None }, door_part],
+        requires: vec![],
+    };
     let racks = rng.random_range(1..=2);
     for (k, frac) in [0.3, 0.6].into_iter().take(racks).enumerate() {
         let mut rb = builder(rng, Surface::Metal, 0.6);
@@ -94,16 +95,10 @@ pub(crate) fn oven(rng: &mut impl Rng) -> RawObject {
             let x = x0 + (x1 - x0) * i as f64 / 7.0;
             rb.flat_box(&aabb([x - 0.003, y0, z], [x + 0.003, y1, z + 0.006]), [0.6, 0.6, 0.62]);
         }
-        let name = format!("rack_{k}");
-        let max = (y1 - y0) * rng.random_range(0.4..0.6);
-        parts.push(RawPart {
-            name: name.clone(),
-            mesh: rb.finish(),
-            joint: Some(slide(-Vec3::y(), max)),
-        });
-        requires.push((name, "door".to_string(), 0.9));
+        let travel = (y1 - y0) * rng.random_range(0.4..0.6);
+        add_gated_rack(&mut raw, k, rb.finish(), travel, "door");
     }
-    RawObject { parts, requires }
+    raw
 }
 
 /// Front-loading washing machine: a closed box with a control strip and a

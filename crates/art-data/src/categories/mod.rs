@@ -199,6 +199,21 @@ pub(crate) fn slide(dir: Vec3, max: f64) -> Joint {
     }
 }
 
+/// Adds part `rack_{k}` (`mesh`), sliding out along −Y by up to `travel`,
+/// and its rule that it moves only once part `gate` is open to 90 % (a
+/// dishwasher's and an oven's racks behind their doors).
+pub(crate) fn add_gated_rack(
+    raw: &mut RawObject,
+    k: usize,
+    mesh: TriMesh,
+    travel: f64,
+    gate: &str,
+) {
+    let name = format!("rack_{k}");
+    raw.parts.push(RawPart { name: name.clone(), mesh, joint: Some(slide(-Vec3::y(), travel)) });
+    raw.requires.push((name, gate.to_string(), 0.9));
+}
+
 pub(crate) fn builder(rng: &mut impl Rng, surface: Surface, tile: f64) -> PartBuilder {
     PartBuilder::new(random_material(rng, surface), tile)
 }
