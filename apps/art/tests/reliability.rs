@@ -354,3 +354,44 @@ fn train_and_generate_never_write_into_their_inputs_another_run_or_a_claimed_fol
     let err = fails(d, &["generate", "--category", "microwave", "--count", "1", "-o", "file"]);
     assert!(err.contains("not a folder"), "{err}");
 }
+
+#[test]
+fn without_masks_a_plain_background_is_keyed_out_and_a_cluttered_one_refused() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let s = sample(d);
+    // The capture without its masks (no mask_path; the images have no alpha).
+    let nomask = d.join("nomask");
+    copy_dir(&s, &nomask);
+    let json_path = nomask.join("transforms.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).expect("read")).expect("json");
+    for f in json["frames"].as_array_mut().expect("frames") {
+        f.as_object_mut().expect("frame").remove("mask_path");
+    }
+    std::fs::write(&json_path, json.to_string()).expect("write");
+    std::fs::remove_dir_all(nomask.join("masks")).expect("rm masks");
+    let out = art_in(d, &["reconstruct", "nomask", "-o", "plain-rec"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("keying out") && err.contains("RGB 1.00, 1.00, 1.00"), "{err}");
+
+    // The same frames on a cluttered background: refused, nothing written.
+    let cluttered = d.join("cluttered");
+    copy_dir(&nomask, &cluttered);
+    for e in std::fs::read_dir(cluttered.join("images")).expect("ls").flatten() {
+        let mask = image::open(s.join("masks").join(e.file_name())).expect("mask").to_luma8();
+        let mut img = image::open(e.path()).expect("image").to_rgb8();
+        for (x, y, p) in img.enumerate_pixels_mut() {
+            if mask.get_pixel(x, y)[0] < 128 {
+                let n = (x * 7919 + y * 104_729) % 251;
+                *p = image::Rgb([n as u8, (n * 3 % 251) as u8, (n * 7 % 251) as u8]);
+            }
+        }
+        img.save(e.path()).expect("save");
+    }
+    let err = fails(d, &["reconstruct", "cluttered", "-o", "rec"]);
+    assert!(err.contains("frames[0]") && err.contains("has no mask"), "{err}");
+    assert!(err.contains("not one colour") && err.contains("mask_path"), "{err}");
+    assert!(!d.join("rec").exists());
+}

@@ -51,6 +51,68 @@ pub fn frame_mask(img: &FrameImage, background: [f32; 3]) -> (Vec<f32>, bool) {
     }
 }
 
+/// Share of an image's border pixels that must lie within
+/// [`BACKGROUND_TOLERANCE`] of the border's median colour for the background
+/// to count as uniform. The object may touch the border on the rest: in the
+/// generator's captures, framed as tightly as the bounding sphere allows, it
+/// covers up to about a fifth of the border at 32² (17 % on the test
+/// sample of `reliability.rs`); a cluttered scene has few border pixels of
+/// any one colour.
+pub const UNIFORM_BORDER_SHARE: f64 = 0.6;
+
+/// What the border of an image says about its background.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BorderColour {
+    /// The per-channel median of the border pixels.
+    pub colour: [f32; 3],
+    /// The share of border pixels within [`BACKGROUND_TOLERANCE`] of it.
+    pub share: f64,
+}
+
+impl BorderColour {
+    /// Whether the background is one colour that can be keyed out.
+    pub fn is_uniform(&self) -> bool {
+        self.share >= UNIFORM_BORDER_SHARE
+    }
+}
+
+/// The colour of an image's one-pixel border (all four edges) and how
+/// uniform it is: on a plain backdrop nearly every border pixel is the
+/// backdrop's colour; on a cluttered scene few are.
+pub fn border_colour(img: &FrameImage) -> BorderColour {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let mut border: Vec<[f32; 3]> = Vec::with_capacity(2 * (w + h));
+    let at = |x: usize, y: usize| -> [f32; 3] {
+        let i = 3 * (y * w + x);
+        [img.rgb[i], img.rgb[i + 1], img.rgb[i + 2]]
+    };
+    for x in 0..w {
+        border.push(at(x, 0));
+        if h > 1 {
+            border.push(at(x, h - 1));
+        }
+    }
+    for y in 1..h.saturating_sub(1) {
+        border.push(at(0, y));
+        if w > 1 {
+            border.push(at(w - 1, y));
+        }
+    }
+    if border.is_empty() {
+        return BorderColour { colour: [1.0; 3], share: 0.0 };
+    }
+    let colour: [f32; 3] = std::array::from_fn(|k| {
+        let mut c: Vec<f32> = border.iter().map(|p| p[k]).collect();
+        c.sort_by(f32::total_cmp);
+        c[c.len() / 2]
+    });
+    let near = border
+        .iter()
+        .filter(|p| (0..3).all(|k| (p[k] - colour[k]).abs() <= BACKGROUND_TOLERANCE))
+        .count();
+    BorderColour { colour, share: near as f64 / border.len() as f64 }
+}
+
 /// The square crop window `(x0, y0, side)` around the mask's foreground, or
 /// the whole image when the mask is empty.
 pub fn crop_window(mask: &[f32], width: usize, height: usize) -> (f64, f64, f64) {
@@ -227,6 +289,27 @@ mod tests {
             (a.camera.intrinsics.fl_x - b.camera.intrinsics.fl_x).abs() / a.camera.intrinsics.fl_x
                 < 0.05
         );
+    }
+
+    #[test]
+    fn a_plain_border_is_uniform_and_a_cluttered_one_is_not() {
+        // A grey backdrop with the object touching the bottom edge.
+        let (w, h) = (40usize, 30usize);
+        let mut rgb = vec![0.5f32; 3 * w * h];
+        for y in 20..h {
+            for x in 15..25 {
+                rgb[3 * (y * w + x)..][..3].copy_from_slice(&[0.9, 0.1, 0.1]);
+            }
+        }
+        let img = FrameImage { width: w as u32, height: h as u32, rgb, mask: None };
+        let b = border_colour(&img);
+        assert_eq!(b.colour, [0.5; 3]);
+        assert!(b.is_uniform() && b.share > 0.8 && b.share < 1.0, "{b:?}");
+        // Every pixel a different colour: clutter.
+        let noisy: Vec<f32> = (0..3 * w * h).map(|i| ((i * 7919) % 101) as f32 / 100.0).collect();
+        let img = FrameImage { width: w as u32, height: h as u32, rgb: noisy, mask: None };
+        let b = border_colour(&img);
+        assert!(!b.is_uniform() && b.share < 0.2, "{b:?}");
     }
 
     #[test]

@@ -10,7 +10,7 @@ use crate::ReconError;
 use art_core::formats::capture::Capture;
 use art_core::kinematics::physical_from_normalised;
 use art_core::{Aabb, ArticulatedObject, Joint, JointKind, Part, TriMesh, UnitVec3, Vec3};
-use art_data::preprocess::{frame_mask, prepare_view};
+use art_data::preprocess::{border_colour, frame_mask, prepare_view, UNIFORM_BORDER_SHARE};
 use art_mesh::{
     bake_texture, box_mesh, colorize, extract_mesh, is_degenerate, CleanOptions,
     MarchingCubesOptions,
@@ -304,14 +304,44 @@ pub fn reconstruct(
     let mut images = Vec::with_capacity(cap.frames.len());
     let mut warnings = vec![];
     for i in 0..cap.frames.len() {
-        let (img, camera) = cap.load_image_at_most(i, READ_MAX_SIDE)?;
-        let (mask, estimated) = frame_mask(&img, cap.background);
-        if estimated && warnings.is_empty() {
-            warnings.push(format!(
-                "{}: no masks (neither masks/ nor alpha); segmenting against the background colour",
-                capture_dir.display()
-            ));
-        }
+        let (mut img, camera) = cap.load_image_at_most(i, READ_MAX_SIDE)?;
+        let estimated = img.mask.is_none();
+        let mask = match img.mask.take() {
+            Some(m) => m,
+            None => {
+                // No mask: key out the backdrop, but only a plain one.
+                let border = border_colour(&img);
+                if !border.is_uniform() {
+                    return Err(art_core::Error::field(
+                        &json,
+                        format!("frames[{i}]"),
+                        format!(
+                            "{} has no mask (no `mask_path` and no alpha channel) and its \
+                             background is not one colour ({:.0}% of its border is, {:.0}% is \
+                             needed), so the object cannot be told from it; give every frame a \
+                             mask: `mask_path` in transforms.json (an image, object white on \
+                             black) or an alpha channel in the image",
+                            cap.frames[i].image.display(),
+                            100.0 * border.share,
+                            100.0 * UNIFORM_BORDER_SHARE
+                        ),
+                    )
+                    .into());
+                }
+                if warnings.is_empty() {
+                    let c = border.colour;
+                    warnings.push(format!(
+                        "{}: no masks (neither mask_path nor alpha); keying out each frame's \
+                         plain background (frame 0: RGB {:.2}, {:.2}, {:.2})",
+                        capture_dir.display(),
+                        c[0],
+                        c[1],
+                        c[2]
+                    ));
+                }
+                frame_mask(&img, border.colour).0
+            }
+        };
         let covered = mask.iter().filter(|&&m| m > 0.5).count() as f64;
         let area = covered / mask.len().max(1) as f64;
         if covered < MIN_OBJECT_PIXELS || area < MIN_OBJECT_FRACTION {
@@ -333,6 +363,7 @@ pub fn reconstruct(
             )
             .into());
         }
+        img.mask = Some(mask);
         images.push((img, camera));
         opts.progress.report("reading frames", i + 1, cap.frames.len());
     }
