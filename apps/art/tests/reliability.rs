@@ -395,3 +395,37 @@ fn without_masks_a_plain_background_is_keyed_out_and_a_cluttered_one_refused() {
     assert!(err.contains("not one colour") && err.contains("mask_path"), "{err}");
     assert!(!d.join("rec").exists());
 }
+
+#[test]
+fn cameras_moved_or_scaled_out_of_the_object_frame_are_refused_not_answered() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let s = sample(d);
+    // The reliability probe's cases: every camera translated by +100, or the
+    // whole capture scaled ×100 (the images as they were).
+    for (name, edit) in [
+        ("moved", (|t: f64| t + 100.0) as fn(f64) -> f64),
+        ("scaled", (|t: f64| t * 100.0) as fn(f64) -> f64),
+    ] {
+        let c = d.join(name);
+        copy_dir(&s, &c);
+        let json_path = c.join("transforms.json");
+        let mut json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json_path).expect("read"))
+                .expect("json");
+        for f in json["frames"].as_array_mut().expect("frames") {
+            for row in 0..3 {
+                let t = f["transform_matrix"][row][3].as_f64().expect("number");
+                f["transform_matrix"][row][3] = serde_json::json!(edit(t));
+            }
+        }
+        std::fs::write(&json_path, json.to_string()).expect("write");
+        let out = format!("{name}-rec");
+        let err = fails(d, &["reconstruct", name, "-o", &out]);
+        assert!(err.contains("frames[0].transform_matrix"), "{name}: {err}");
+        assert!(err.contains("not built yet") && err.contains("+Z up"), "{name}: {err}");
+        assert!(!d.join(&out).exists(), "{name}: nothing written");
+    }
+    // The capture as it was reconstructs.
+    ok(d, &["reconstruct", s.to_str().expect("utf-8"), "-o", "rec"]);
+}

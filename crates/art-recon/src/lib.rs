@@ -18,6 +18,7 @@
 
 mod export;
 mod field;
+pub mod frame;
 pub mod host_field;
 mod pipeline;
 pub mod refine;

@@ -367,6 +367,20 @@ pub fn reconstruct(
         images.push((img, camera));
         opts.progress.report("reading frames", i + 1, cap.frames.len());
     }
+    // Refuse a capture whose cameras are not in the object frame, before the
+    // network answers it with a flat or distorted object.
+    let framed: Vec<(&[f32], usize, usize, &art_core::camera::Camera)> = images
+        .iter()
+        .filter_map(|(img, cam)| {
+            img.mask.as_deref().map(|m| (m, img.width as usize, img.height as usize, cam))
+        })
+        .collect();
+    if let Err(off) = crate::frame::check_object_frame(&framed, cfg.radius) {
+        let field = off.frame.map_or("frames[].transform_matrix".to_string(), |i| {
+            format!("frames[{i}].transform_matrix")
+        });
+        return Err(art_core::Error::field(&json, field, off.message).into());
+    }
     let t_read = start.elapsed().as_secs_f64();
     let t0 = Instant::now();
     let prepared: Vec<_> = images
