@@ -149,13 +149,7 @@ pub(crate) fn fridge(rng: &mut impl Rng) -> RawObject {
     }
     let max = rng.random_range(0.5..0.6) * PI;
     let joint = hinge(door_box.center, pivot, Vec3::z(), -Vec3::y(), max);
-    RawObject {
-        parts: vec![
-            RawPart { name: "base".into(), mesh: base.finish(), joint: None },
-            RawPart { name: "door".into(), mesh: db.finish(), joint: Some(joint) },
-        ],
-        requires: vec![],
-    }
+    RawObject::pair("base", base.finish(), "door", db.finish(), joint)
 }
 
 /// Microwave oven: a body with a control panel on the right and a door with
@@ -207,11 +201,5 @@ pub(crate) fn microwave(rng: &mut impl Rng) -> RawObject {
         -Vec3::y(),
         max,
     );
-    RawObject {
-        parts: vec![
-            RawPart { name: "base".into(), mesh: base.finish(), joint: None },
-            RawPart { name: "door".into(), mesh: db.finish(), joint: Some(joint) },
-        ],
-        requires: vec![],
-    }
+    RawObject::pair("base", base.finish(), "door", db.finish(), joint)
 }

@@ -145,13 +145,7 @@ pub(crate) fn washing_machine(rng: &mut impl Rng) -> RawObject {
     let pivot = Vec3::new(side * r, front - 0.5 * t, zc);
     let max = rng.random_range(0.5..0.6) * PI;
     let joint = hinge(Vec3::new(0.0, front - 0.5 * t, zc), pivot, Vec3::z(), -Vec3::y(), max);
-    RawObject {
-        parts: vec![
-            RawPart { name: "base".into(), mesh: base.finish(), joint: None },
-            RawPart { name: "door".into(), mesh: db.finish(), joint: Some(joint) },
-        ],
-        requires: vec![],
-    }
+    RawObject::pair("base", base.finish(), "door", db.finish(), joint)
 }
 
 /// Trash can: a tapered open body of revolution and a lid hinged at the
@@ -181,13 +175,7 @@ pub(crate) fn trash_can(rng: &mut impl Rng) -> RawObject {
     let pivot = Vec3::new(0.0, r + 0.008, h + gap);
     let max = rng.random_range(0.4..0.55) * PI;
     let joint = hinge(Vec3::new(0.0, 0.0, h + gap + 0.5 * lid_t), pivot, Vec3::x(), Vec3::z(), max);
-    RawObject {
-        parts: vec![
-            RawPart { name: "base".into(), mesh: base.finish(), joint: None },
-            RawPart { name: "lid".into(), mesh: lb.finish(), joint: Some(joint) },
-        ],
-        requires: vec![],
-    }
+    RawObject::pair("base", base.finish(), "lid", lb.finish(), joint)
 }
 
 /// Toilet: a bowl on a pedestal with a cistern behind, a seat ring on the
@@ -368,11 +356,5 @@ pub(crate) fn sliding_window(rng: &mut impl Rng) -> RawObject {
     );
     let travel = (sx1 - sx0) * rng.random_range(0.6..0.9);
     let joint = slide(Vec3::new(side, 0.0, 0.0), travel);
-    RawObject {
-        parts: vec![
-            RawPart { name: "frame".into(), mesh: frame.finish(), joint: None },
-            RawPart { name: "sash".into(), mesh: sash.finish(), joint: Some(joint) },
-        ],
-        requires: vec![],
-    }
+    RawObject::pair("frame", frame.finish(), "sash", sash.finish(), joint)
 }

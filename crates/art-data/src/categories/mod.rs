@@ -119,6 +119,26 @@ pub(crate) struct RawObject {
     pub requires: Vec<(String, String, f64)>,
 }
 
+impl RawObject {
+    /// A static part `base_name` and one jointed part `name` (most
+    /// categories), with no motion rules.
+    pub(crate) fn pair(
+        base_name: &str,
+        base: TriMesh,
+        name: &str,
+        mesh: TriMesh,
+        joint: Joint,
+    ) -> Self {
+        RawObject {
+            parts: vec![
+                RawPart { name: base_name.into(), mesh: base, joint: None },
+                RawPart { name: name.into(), mesh, joint: Some(joint) },
+            ],
+            requires: vec![],
+        }
+    }
+}
+
 /// Builds one object of `category` from the random stream.
 pub fn build_object(category: Category, rng: &mut impl Rng, radius: f64) -> ObjectSpec {
     let raw = match category {

@@ -1,7 +1,7 @@
 //! Small objects: the laptop (lid hinged at the back) and the bucket
 //! (handle hinged on the rim).
 
-use super::{aabb, builder, glass_color, hinge, pick, RawObject, RawPart};
+use super::{aabb, builder, glass_color, hinge, pick, RawObject};
 use crate::materials::Surface;
 use crate::shapes::{bar_between, lathe};
 use art_core::Vec3;
@@ -38,13 +38,7 @@ pub(crate) fn laptop(rng: &mut impl Rng) -> RawObject {
     );
     let max = rng.random_range(0.55..0.68) * PI;
     let joint = hinge(lid_box.center, Vec3::new(0.0, 0.5 * d, tb + gap), Vec3::x(), Vec3::z(), max);
-    RawObject {
-        parts: vec![
-            RawPart { name: "base".into(), mesh: base.finish(), joint: None },
-            RawPart { name: "lid".into(), mesh: lid.finish(), joint: Some(joint) },
-        ],
-        requires: vec![],
-    }
+    RawObject::pair("base", base.finish(), "lid", lid.finish(), joint)
 }
 
 /// Bucket: a tapered open body of revolution with a rim, and a semicircular
@@ -95,11 +89,5 @@ pub(crate) fn bucket(rng: &mut impl Rng) -> RawObject {
     let max = rng.random_range(0.5..0.9) * PI;
     let apex = Vec3::new(0.0, -r_handle, zh);
     let joint = hinge(apex, Vec3::new(0.0, 0.0, zh), Vec3::x(), Vec3::z(), max);
-    RawObject {
-        parts: vec![
-            RawPart { name: "base".into(), mesh: base.finish(), joint: None },
-            RawPart { name: "handle".into(), mesh: hb.finish(), joint: Some(joint) },
-        ],
-        requires: vec![],
-    }
+    RawObject::pair("base", base.finish(), "handle", hb.finish(), joint)
 }
