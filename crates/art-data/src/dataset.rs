@@ -200,6 +200,45 @@ pub fn sample_dirs(data: &Path) -> Result<Vec<PathBuf>, art_core::Error> {
     Ok(dirs)
 }
 
+/// Refuses a complete sample at `dir` that was written with other settings
+/// than `want` (a dataset folder generated again with another `--res`,
+/// `--views`, `--looks`, …): skipping it would leave a dataset of mixed
+/// samples that says it is whole. What a sample cannot tell (its camera
+/// ranges; under random looks its background and, without novel views, its
+/// `--res`) is not compared.
+pub fn check_written_like(dir: &Path, want: &SampleSettings) -> Result<(), DataError> {
+    let got = settings_of_sample(dir)?;
+    let random = dir.join("meta.json").is_file();
+    let mut differ = vec![];
+    let mut compare = |name: &str, a: String, b: String| {
+        if a != b {
+            differ.push(format!("{name} {a}, not {b}"));
+        }
+    };
+    let mode = |r: bool| if r { "random" } else { "plain" }.to_string();
+    compare("looks", mode(random), mode(want.looks == LooksMode::Random));
+    compare("views", got.views.to_string(), want.views.to_string());
+    compare("states", got.states.to_string(), want.states.to_string());
+    compare("novel views", got.novel.to_string(), want.novel.to_string());
+    compare("supervision views", got.supervision.to_string(), want.supervision.to_string());
+    compare("sup-res", got.sup_res.to_string(), want.sup_res.to_string());
+    if !random || got.novel > 0 {
+        compare("res", got.res.to_string(), want.res.to_string());
+    }
+    if !random {
+        compare("background", format!("{:?}", got.background), format!("{:?}", want.background));
+    }
+    if differ.is_empty() {
+        return Ok(());
+    }
+    Err(DataError::Invalid(format!(
+        "{}: a complete sample written with other settings ({}); generate into another folder, \
+         or remove the old samples first",
+        dir.display(),
+        differ.join(", ")
+    )))
+}
+
 /// Whether `dir` holds a whole sample: the marker its atomic write put in
 /// last ([`art_core::atomic::OUTPUT_MARKER`]), and every file its captures
 /// (inputs, `novel/`, `supervise/`) and its ground truth name. A sample that
@@ -232,6 +271,7 @@ pub fn generate(
         .map(|job| {
             let dir: PathBuf = out.join(job.name());
             let outcome = if sample_is_complete(&dir) {
+                check_written_like(&dir, &spec.sample)?;
                 Outcome::Skipped
             } else {
                 let seq = sequence_for(job.category, job.object_seed, job.sequence, &spec.sample);

@@ -88,6 +88,16 @@ fn a_sample_is_a_capture_with_ground_truth_and_extras() {
     // Re-running skips the complete sample.
     let again = generate(&spec, dir.path(), &|_, _| {}).expect("generate");
     assert!(matches!(again[0].1, Outcome::Skipped));
+    // Re-running with other settings is refused, not skipped.
+    for other in [
+        SampleSettings { res: 48, ..spec.sample.clone() },
+        SampleSettings { views: 3, ..spec.sample.clone() },
+        SampleSettings { looks: art_data::looks::LooksMode::Random, ..spec.sample.clone() },
+    ] {
+        let spec = DatasetSpec { sample: other, ..spec.clone() };
+        let e = generate(&spec, dir.path(), &|_, _| {}).expect_err("other settings");
+        assert!(e.to_string().contains("written with other settings"), "{e}");
+    }
     // A damaged sample (a file gone) is written again, the same as before.
     let mask = cap.frames[1].mask.clone().expect("mask");
     let before = std::fs::read(&mask).expect("mask");
