@@ -97,10 +97,14 @@ pub fn mix(a: u64, b: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn category_id(c: Category) -> u64 {
-    c.name()
-        .bytes()
+/// FNV-1a of `text`: a fixed hash of a name into a seed.
+fn fnv1a(text: &str) -> u64 {
+    text.bytes()
         .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3))
+}
+
+fn category_id(c: Category) -> u64 {
+    fnv1a(c.name())
 }
 
 /// The object of `(category, object_seed)`: the same whatever the sequence.
@@ -317,13 +321,6 @@ fn write_views(
     Ok(frames)
 }
 
-/// A seed for the noise of a sample's images, from its name (the noise is
-/// then the same whatever order samples are written in).
-fn seq_seed_of(name: &str) -> u64 {
-    name.bytes()
-        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01B3))
-}
-
 /// Renders and writes one sample folder at `out` (atomically).
 pub fn write_sample(
     seq: &Sequence,
@@ -342,7 +339,9 @@ pub fn write_sample(
     let settings =
         RenderSettings { background, lighting: seq.looks.lighting(), ..Default::default() };
     let obj = &seq.object;
-    let noise_seed = mix(seq_seed_of(robot_name), NOISE_STREAM);
+    // From the sample's name: the same noise whatever order samples are
+    // written in.
+    let noise_seed = mix(fnv1a(robot_name), NOISE_STREAM);
     let frames =
         write_views(&mut w, &mut renderer, &settings, seq, &seq.cameras, s, "", noise_seed)?;
     let first = seq
