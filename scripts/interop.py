@@ -35,6 +35,9 @@ object.glb; see shared/FORMATS.md) this checks:
                visual and collision vertices = `art pose`
   yourdfpy     URDF.load with meshes; joints; posed visual and collision
                scene vertices = `art pose`
+  source       (imported assets, gt/source.json) yourdfpy poses the source
+               URDF at the matching joint values; its visual vertices, mapped
+               by object_from_source, = `art pose` of the ground truth
 
 Static parts besides the base: FORMATS.md says "only part 0 is static", and
 that holds for every category but one: pre-training objects (parts.json
@@ -1228,10 +1231,78 @@ def obj_names_matching_links(obj: ObjectFolder) -> list[str]:
     return out
 
 
+# ---- source: an imported asset's ground truth against the source URDF
+
+
+def check_source(obj: ObjectFolder, configs: list[list[float]], tol: float) -> str:
+    """An imported asset's ground truth (`art generate --assets`) moves as its
+    source does: gt/source.json maps every part to its source links and joint
+    (rest value, direction, frozen nested joints) and gives the similarity
+    object_from_source. At each configuration, yourdfpy poses the *source*
+    URDF (its own meshes, scales and origins) at the matching joint values;
+    its visual vertices, mapped into the object frame, must equal `art pose`'s
+    vertices of the ground truth part by part."""
+    import yourdfpy
+
+    src = json.loads((obj.path / "source.json").read_text())
+    try:
+        u = yourdfpy.URDF.load(src["urdf"], build_scene_graph=True, load_meshes=True)
+    except Exception as e:
+        raise CheckFailed(f"yourdfpy cannot load the source {src['urdf']}: {type(e).__name__}: {e}")
+    sim = src["object_from_source"]
+    rot, trans, scale = np.asarray(sim["rotation"]), np.asarray(sim["translation"]), float(sim["scale"])
+    by_name = {p["name"]: p for p in obj.parts}
+    link_part = {}
+    for sp in src["parts"]:
+        if sp["name"] not in by_name:
+            raise CheckFailed(f"source.json names part {sp['name']!r}, which parts.json lacks")
+        for link in sp["links"]:
+            link_part[link] = by_name[sp["name"]]["index"]
+    parents = u.scene.graph.transforms.parents
+    stats = PoseStats(tol)
+    for values in configs:
+        posed = obj.pose(values)
+        value_of = {p["name"]: v for p, v in zip(obj.movable, values)}
+        cfg = {}
+        for sp in src["parts"]:
+            for name, frozen in sp["frozen"].items():
+                cfg[name] = frozen
+            if sp["joint"] is None:
+                continue
+            v = value_of[sp["name"]]
+            if by_name[sp["name"]]["motion"] == "prismatic":
+                v /= scale
+            cfg[sp["joint"]] = sp["rest"] + sp["direction"] * v
+        missing = sorted(set(u.actuated_joint_names) - set(cfg))
+        if missing:
+            raise CheckFailed(f"source joints {missing} belong to no part and are not frozen")
+        u.update_cfg({n: cfg[n] for n in u.actuated_joint_names})
+        points: dict[int, list[np.ndarray]] = {}
+        for node in u.scene.graph.nodes_geometry:
+            link = node
+            while link not in link_part and link in parents:
+                link = parents[link]
+            if link not in link_part:
+                raise CheckFailed(f"source scene node {node!r} hangs under no part's link")
+            T, gname = u.scene.graph.get(node)
+            v = np.asarray(u.scene.geometry[gname].vertices, dtype=np.float64) @ T[:3, :3].T + T[:3, 3]
+            points.setdefault(link_part[link], []).append(scale * v @ rot.T + trans)
+        for p in obj.parts:
+            if p["index"] not in points:
+                raise CheckFailed(f"the source has no visual geometry for part {p['name']}")
+            stats.add(f"{config_str(values)} {p['name']}", posed[p["index"]], np.concatenate(points[p["index"]]))
+    frozen = sum(len(sp["frozen"]) for sp in src["parts"])
+    return combine(
+        f"source {Path(src['urdf']).name}: {len(src['parts'])} parts, {frozen} frozen joints; ",
+        [stats.summary("source visual vertices (yourdfpy, mapped by object_from_source) vs art pose")],
+        "check the rest values, directions and object_from_source in source.json",
+    )
+
+
 # --------------------------------------------------------------------------
 
 
-CHECKS = ["parts", "urdf", "obj", "mesh-volume", "glb", "gltf-validator", "mujoco", "viewer-pose", "pybullet", "yourdfpy"]
+CHECKS = ["parts", "urdf", "obj", "mesh-volume", "glb", "gltf-validator", "mujoco", "viewer-pose", "pybullet", "yourdfpy", "source"]
 
 
 def main(argv=None) -> int:
@@ -1292,6 +1363,7 @@ def main(argv=None) -> int:
                 "viewer-pose": lambda: check_viewer_pose(obj, configs, args.tol, args.node, args.pose_js),
                 "pybullet": lambda: check_pybullet(obj, configs, args.tol, args.pybullet_hull_tol),
                 "yourdfpy": lambda: check_yourdfpy(obj, configs, args.tol),
+                "source": lambda: check_source(obj, configs, args.tol),
             }
             no_glb = not (obj.path / "object.glb").exists()
             no_report = not (obj.path / "mesh_report.json").exists()
@@ -1301,6 +1373,9 @@ def main(argv=None) -> int:
                     continue
                 if name in ("glb", "gltf-validator") and no_glb and not args.require_glb:
                     print(f"SKIP  {label}  {name}: no object.glb (ground-truth folders have none; --require-glb makes this a failure)", flush=True)
+                    continue
+                if name == "source" and not (obj.path / "source.json").exists():
+                    print(f"SKIP  {label}  {name}: no source.json (not an imported asset)", flush=True)
                     continue
                 if name == "mesh-volume" and no_report:
                     print(f"SKIP  {label}  {name}: no mesh_report.json (not a reconstruction)", flush=True)

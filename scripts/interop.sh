@@ -148,6 +148,29 @@ done
 for gt in "$WORK"/generated/*/gt; do
   objects+=(--object "$gt")
 done
+# Imported assets (`art generate --assets`): the hand-written fixture (nested
+# links, mesh scales, origins, a tilted hinge, a package:// path) and two of
+# the generated ground truths above, as a folder of assets. Each asset falls
+# in one split by its name, so every split is asked for; the source check
+# compares each sample's gt/ with yourdfpy's kinematics of its source URDF.
+mkdir -p "$WORK/assets"
+cp -r "$REPO/crates/art-data/tests/fixtures/assets/nested-cabinet" "$WORK/assets/"
+for name in storage door; do
+  gt="$(ls -d "$WORK"/generated/${name}_*/gt | head -n 1)"
+  mkdir -p "$WORK/assets/$name"
+  cp -r "$gt/object.urdf" "$gt/meshes" "$WORK/assets/$name/"
+done
+for split in train val test; do
+  "$ART" generate --assets "$WORK/assets" --split "$split" --views 1 --novel 0 --res 16 --sup-res 16 \
+    -o "$WORK/imported" >&2 2>"$WORK/imported-$split.log" \
+    || grep -q "no asset of the $split split" "$WORK/imported-$split.log" \
+    || { cat "$WORK/imported-$split.log" >&2; die "\`art generate --assets\` ($split) failed"; }
+done
+imported=("$WORK"/imported/*/gt)
+[ "${#imported[@]}" = 3 ] || die "\`art generate --assets\` wrote ${#imported[@]} samples, not 3"
+for gt in "${imported[@]}"; do
+  objects+=(--object "$gt")
+done
 # A reconstruction with the bundled weights, from a generated test-split capture.
 "$ART" generate --category storage --count 1 --seed 0 --split test --views 4 --novel 0 --res 64 --sup-res 64 \
   -o "$WORK/capture" >&2 || die "\`art generate\` (capture) failed"

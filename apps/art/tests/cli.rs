@@ -143,6 +143,76 @@ fn generate_and_preview_a_small_dataset() {
     assert!(err.contains("--looks") && err.contains("random"), "{err}");
 }
 
+/// `art generate --assets`: a folder of URDF assets becomes samples of the
+/// split each asset falls in (by its name; both assets here are train-split
+/// names), with `gt/source.json`; an asset it cannot import is listed with
+/// its reason and the others are still written; a split without assets is
+/// an error that says so.
+#[test]
+fn generate_renders_urdf_assets_and_lists_the_ones_it_refuses() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let assets = dir.path().join("assets");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../crates/art-data/tests/fixtures/assets/nested-cabinet");
+    for name in ["nested-cabinet", "continuous-knob"] {
+        let to = assets.join(name);
+        std::fs::create_dir_all(to.join("meshes")).expect("mkdir");
+        for f in ["cabinet.urdf", "meshes/box.obj", "meshes/box.mtl"] {
+            std::fs::copy(fixture.join(f), to.join(f)).expect("copy fixture");
+        }
+    }
+    let broken = assets.join("continuous-knob/cabinet.urdf");
+    let text = std::fs::read_to_string(&broken).expect("urdf");
+    std::fs::write(
+        &broken,
+        text.replace(
+            r#"name="knob_turn" type="revolute""#,
+            r#"name="knob_turn" type="continuous""#,
+        ),
+    )
+    .expect("write");
+    let out_dir = dir.path().join("data");
+    let args = ["generate", "--assets", s(&assets), "--views", "2", "--novel", "1", "--res", "32"];
+    let out = art(&[&args[..], &["-o", s(&out_dir)]].concat());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("refused: asset")
+            && stderr.contains("continuous-knob")
+            && stderr.contains("joint `knob_turn` is continuous"),
+        "{stderr}"
+    );
+    let sample = out_dir.join("asset-nested-cabinet_s0");
+    for f in [
+        "transforms.json",
+        "gt/parts.json",
+        "gt/object.urdf",
+        "gt/source.json",
+        "meta.json",
+        "supervise/transforms.json",
+    ] {
+        assert!(sample.join(f).is_file(), "{f}");
+    }
+    assert_eq!(
+        std::fs::read_dir(&out_dir)
+            .expect("data")
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().is_dir())
+            .count(),
+        1
+    );
+    let source: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(sample.join("gt/source.json")).expect("source"),
+    )
+    .expect("json");
+    assert_eq!(source["parts"][2]["frozen"]["knob_turn"], 0.4);
+    let err = fails(&[&args[..], &["--split", "val", "-o", s(&dir.path().join("val"))]].concat());
+    assert!(err.contains("no asset of the val split"), "{err}");
+    assert!(!dir.path().join("val").exists());
+    let err = fails(&[&args[..], &["--category", "laptop", "-o", s(&out_dir)]].concat());
+    assert!(err.contains("cannot be used with"), "{err}");
+}
+
 #[test]
 fn view_writes_one_page_and_never_replaces_a_file_it_did_not_write() {
     let dir = tempfile::tempdir().expect("tmp");

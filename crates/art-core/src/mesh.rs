@@ -214,11 +214,55 @@ impl TriMesh {
         let c = self.colors.as_ref().map_or([1.0; 3], |c| c[i]);
         std::array::from_fn(|k| c[k] * self.base_color[k])
     }
+
+    /// The same mesh with its texture looked up at every vertex's UV and
+    /// multiplied into the vertex colours (no texture, no UVs, base colour
+    /// white): what a part assembled from pieces with textures of their own
+    /// keeps of each ([`TriMesh::append`] keeps one texture). A mesh without
+    /// a texture or UVs is returned as it is.
+    pub fn with_texture_baked(&self) -> TriMesh {
+        let (Some(tex), Some(uvs)) = (&self.texture, &self.uvs) else { return self.clone() };
+        let colors = (0..self.positions.len())
+            .map(|i| {
+                let (c, t) = (self.vertex_color(i), tex.sample(uvs[i][0], uvs[i][1]));
+                std::array::from_fn(|k| c[k] * t[k])
+            })
+            .collect();
+        TriMesh {
+            colors: Some(colors),
+            uvs: None,
+            texture: None,
+            base_color: [1.0; 3],
+            ..self.clone()
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_baked_texture_becomes_the_vertex_colours() {
+        // 2×1 texture: left texel red, right texel blue; base colour halves.
+        let texture = Texture { width: 2, height: 1, rgb: vec![255, 0, 0, 0, 0, 255] };
+        let mesh = TriMesh {
+            positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            triangles: vec![[0, 1, 2]],
+            uvs: Some(vec![[0.25, 0.5], [0.75, 0.5], [0.25, 0.5]]),
+            base_color: [0.5, 0.5, 0.5],
+            texture: Some(texture),
+            ..Default::default()
+        };
+        let baked = mesh.with_texture_baked();
+        assert!(baked.texture.is_none() && baked.uvs.is_none());
+        assert_eq!(baked.vertex_color(0), [0.5, 0.0, 0.0]);
+        assert_eq!(baked.vertex_color(1), [0.0, 0.0, 0.5]);
+        assert_eq!(baked.positions, mesh.positions);
+        let plain =
+            TriMesh::cuboid(&Aabb { center: Vec3::zeros(), size: Vec3::repeat(1.0) }, [0.3; 3]);
+        assert_eq!(plain.with_texture_baked(), plain);
+    }
 
     #[test]
     fn cuboid_is_closed_and_outward() {

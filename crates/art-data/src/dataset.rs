@@ -282,3 +282,88 @@ pub fn generate(
         })
         .collect()
 }
+
+/// What `art generate --assets DIR` found: the assets of the split it was
+/// asked for, imported, and those it refused with their reasons (assets of
+/// other splits are neither).
+#[derive(Debug)]
+pub struct AssetImport {
+    pub imported: Vec<(crate::assets::Asset, crate::assets::Imported)>,
+    pub refused: Vec<crate::assets::AssetError>,
+}
+
+/// Finds and imports the assets under `dir` that belong to `split`
+/// ([`crate::assets::asset_split`]).
+pub fn import_assets(
+    dir: &Path,
+    split: Split,
+    frame: crate::assets::SourceFrame,
+    radius: f64,
+) -> Result<AssetImport, crate::assets::AssetError> {
+    use crate::assets::{asset_split, find_assets, import_urdf};
+    let found: Vec<_> =
+        find_assets(dir)?.into_iter().filter(|a| asset_split(&a.name) == split).collect();
+    let results: Vec<_> =
+        found.into_par_iter().map(|a| (import_urdf(&a.urdf, frame, radius), a)).collect();
+    let mut out = AssetImport { imported: vec![], refused: vec![] };
+    for (result, asset) in results {
+        match result {
+            Ok(imported) => out.imported.push((asset, imported)),
+            Err(e) => out.refused.push(e),
+        }
+    }
+    Ok(out)
+}
+
+/// The sample folder name of sequence `sequence` of asset `name`:
+/// `asset-NAME_sN`, with characters other than ASCII letters, digits, `-`
+/// and `.` replaced by `-`.
+pub fn asset_sample_name(name: &str, sequence: u64) -> String {
+    let clean: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '-' })
+        .collect();
+    format!("asset-{clean}_s{sequence}")
+}
+
+/// Writes `sequences` samples of every imported asset under `out`, as
+/// [`generate`] does for the generator's objects (complete samples kept,
+/// in parallel, deterministic). Returns each sample's name and outcome.
+pub fn generate_assets(
+    imported: &[(crate::assets::Asset, crate::assets::Imported)],
+    sequences: u64,
+    settings: &SampleSettings,
+    out: &Path,
+    progress: &(dyn Fn(&str, &Outcome) + Sync),
+) -> Result<Vec<(String, Outcome)>, DataError> {
+    std::fs::create_dir_all(out).map_err(|e| art_core::Error::io(out, e))?;
+    let jobs: Vec<(usize, u64, String)> = imported
+        .iter()
+        .enumerate()
+        .flat_map(|(i, (a, _))| (0..sequences).map(move |s| (i, s, asset_sample_name(&a.name, s))))
+        .collect();
+    let mut names: Vec<&String> = jobs.iter().map(|j| &j.2).collect();
+    names.sort();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(DataError::Invalid(format!(
+            "two assets would write the sample `{}` (their names differ only in characters a folder name cannot keep)",
+            w[0]
+        )));
+    }
+    jobs.into_par_iter()
+        .map(|(i, sequence, name)| {
+            let dir = out.join(&name);
+            let outcome = if sample_is_complete(&dir) {
+                check_written_like(&dir, settings)?;
+                Outcome::Skipped
+            } else {
+                let (asset, object) = &imported[i];
+                let seq =
+                    crate::sample::sequence_for_asset(object, &asset.name, sequence, settings);
+                Outcome::Written(write_sample(&seq, settings, &name, &dir)?)
+            };
+            progress(&name, &outcome);
+            Ok((name, outcome))
+        })
+        .collect()
+}

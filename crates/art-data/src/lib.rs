@@ -7,6 +7,7 @@
 //! describes. [`dataset`] runs that over seeds, in parallel and
 //! deterministically, with disjoint seed ranges per split.
 
+pub mod assets;
 pub mod cameras;
 pub mod categories;
 pub mod looks;

@@ -98,7 +98,7 @@ pub fn mix(a: u64, b: u64) -> u64 {
 }
 
 /// FNV-1a of `text`: a fixed hash of a name into a seed.
-fn fnv1a(text: &str) -> u64 {
+pub(crate) fn fnv1a(text: &str) -> u64 {
     text.bytes()
         .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3))
 }
@@ -124,6 +124,9 @@ pub struct Sequence {
     /// Extra supervision cameras per state `supervision[t][v]`.
     pub supervision: Vec<Vec<Camera>>,
     pub novel: Vec<Camera>,
+    /// Where an imported asset came from (`gt/source.json`); `None` for the
+    /// generator's own objects.
+    pub source: Option<crate::assets::SourceMap>,
 }
 
 /// Seed-stream tag of the extra supervision cameras.
@@ -141,7 +144,25 @@ pub fn sequence_for(
     s: &SampleSettings,
 ) -> Sequence {
     let spec = object_for(category, object_seed, s.radius);
-    let sequence_seed = mix(mix(category_id(category), object_seed), sequence + 1);
+    sequence_of(spec, mix(category_id(category), object_seed), sequence, s)
+}
+
+/// Draws sequence `sequence` of an imported asset (its object normalised
+/// into `s.radius`): the states, cameras and looks from the asset's name.
+pub fn sequence_for_asset(
+    imported: &crate::assets::Imported,
+    name: &str,
+    sequence: u64,
+    s: &SampleSettings,
+) -> Sequence {
+    let mut seq = sequence_of(imported.spec.clone(), fnv1a(&format!("asset:{name}")), sequence, s);
+    seq.source = Some(imported.source.clone());
+    seq
+}
+
+/// Draws sequence `sequence` of the object `spec` whose seed is `object_id`.
+fn sequence_of(spec: ObjectSpec, object_id: u64, sequence: u64, s: &SampleSettings) -> Sequence {
+    let sequence_seed = mix(object_id, sequence + 1);
     let mut rng = ChaCha8Rng::seed_from_u64(sequence_seed);
     let values = draw_states(&spec, s.states, &mut rng);
     let mut object = spec.object;
@@ -170,7 +191,7 @@ pub fn sequence_for(
     // Held-out views: the settings' cameras, whatever the looks, so that
     // every sample is scored from the same kind of viewpoint.
     let novel = novel_cameras(s.novel, s.res, &s.cameras, s.radius);
-    Sequence { looks, object, cameras, supervision, novel }
+    Sequence { looks, object, cameras, supervision, novel, source: None }
 }
 
 /// The instances of `object` posed at state `t` (only part `only`, if given).
@@ -392,6 +413,12 @@ pub fn write_sample(
         )?;
     }
     write_object_files(obj, &root.join("gt"), robot_name)?;
+    if let Some(source) = &seq.source {
+        let path = root.join("gt/source.json");
+        let text = serde_json::to_string_pretty(source)
+            .map_err(|e| DataError::Invalid(format!("{}: {e}", path.display())))?;
+        std::fs::write(&path, text).map_err(|e| art_core::Error::io(&path, e))?;
+    }
     if seq.looks.mode == LooksMode::Random {
         let meta = serde_json::json!({ "looks": seq.looks });
         let path = root.join("meta.json");

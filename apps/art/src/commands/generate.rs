@@ -55,6 +55,22 @@ pub struct Args {
     /// train split, plain otherwise).
     #[arg(long, value_enum)]
     pub looks: Option<crate::args::Looks>,
+    /// Render articulated assets from this folder instead of the generator's
+    /// categories: URDFs with OBJ meshes (PartNet-Mobility's
+    /// `ID/mobility.urdf` + `textured_objs/`, any sub-folder with one
+    /// `*.urdf`, or `*.urdf` files in it). Each asset belongs to one split
+    /// by its name; `--sequences` samples are written per asset of
+    /// `--split`, and the assets that cannot be imported are listed with
+    /// the reason.
+    #[arg(long, conflicts_with_all = ["category", "count", "seed"])]
+    pub assets: Option<PathBuf>,
+    /// The assets' up axis (`+z`, `-y`, …; default `+z`).
+    #[arg(long, default_value = "+z", requires = "assets")]
+    pub asset_up: String,
+    /// The axis the assets' front faces (doors and drawers open towards
+    /// it; default `-y`, FORMATS.md's object frame).
+    #[arg(long, default_value = "-y", requires = "assets")]
+    pub asset_front: String,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -67,7 +83,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    use art_data::dataset::{generate, DatasetSpec, Outcome, Split};
+    use art_data::dataset::{generate, DatasetSpec, Split};
     let mut categories: Vec<art_data::Category> = vec![];
     for c in args.category.iter().flat_map(|c| c.categories()) {
         if !categories.contains(&c) {
@@ -99,6 +115,9 @@ pub fn run(args: Args) -> Result<()> {
             .into(),
         ..Default::default()
     };
+    if let Some(dir) = &args.assets {
+        return run_assets(&args, dir, split, sample);
+    }
     let spec = DatasetSpec {
         categories,
         count: args.count,
@@ -119,9 +138,74 @@ pub fn run(args: Args) -> Result<()> {
         bar.inc(1);
     })?;
     bar.finish_and_clear();
-    let secs = start.elapsed().as_secs_f64();
+    report(results.iter().map(|(_, o)| o), start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// `art generate --assets DIR`: the split's assets imported and rendered.
+fn run_assets(
+    args: &Args,
+    dir: &std::path::Path,
+    split: art_data::dataset::Split,
+    sample: art_data::sample::SampleSettings,
+) -> Result<()> {
+    use art_data::assets::{SignedAxis, SourceFrame};
+    let axis = |flag: &str, text: &str| {
+        SignedAxis::parse(text)
+            .with_context(|| format!("{flag}: expected an axis such as +z or -y, got `{text}`"))
+    };
+    let frame = SourceFrame {
+        up: axis("--asset-up", &args.asset_up)?,
+        front: axis("--asset-front", &args.asset_front)?,
+    };
+    if frame.object_from_source().is_none() {
+        bail!(
+            "--asset-up {} and --asset-front {} must be perpendicular",
+            args.asset_up,
+            args.asset_front
+        );
+    }
+    if let Some(t) = args.threads {
+        rayon_threads(t)?;
+    }
+    let import = art_data::dataset::import_assets(dir, split, frame, sample.radius)?;
+    for e in &import.refused {
+        eprintln!("refused: {e}");
+    }
+    if import.imported.is_empty() {
+        bail!(
+            "{}: no asset of the {} split could be imported ({} refused)",
+            dir.display(),
+            format!("{split:?}").to_lowercase(),
+            import.refused.len()
+        );
+    }
+    let _claim = art_core::atomic::claim_growing_folder(&args.out, &[dir])?;
+    let total = import.imported.len() as u64 * args.sequences;
+    let bar = progress_bar(total, "samples ({per_sec}, eta {eta}) {msg}");
+    let start = std::time::Instant::now();
+    let results = art_data::dataset::generate_assets(
+        &import.imported,
+        args.sequences,
+        &sample,
+        &args.out,
+        &|name, _| {
+            bar.set_message(name.to_string());
+            bar.inc(1);
+        },
+    )?;
+    bar.finish_and_clear();
+    println!("{} assets imported, {} refused", import.imported.len(), import.refused.len());
+    report(results.iter().map(|(_, o)| o), start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The closing line: samples written and skipped, images, throughput.
+fn report<'a>(outcomes: impl Iterator<Item = &'a art_data::dataset::Outcome>, secs: f64) {
+    use art_data::dataset::Outcome;
+    let outcomes: Vec<&Outcome> = outcomes.collect();
     let (mut written, mut images, mut encode, mut render) = (0usize, 0usize, 0.0, 0.0);
-    for (_, o) in &results {
+    for o in &outcomes {
         if let Outcome::Written(s) = o {
             written += 1;
             images += s.images;
@@ -129,7 +213,7 @@ pub fn run(args: Args) -> Result<()> {
             render += s.render_s;
         }
     }
-    let skipped = results.len() - written;
+    let skipped = outcomes.len() - written;
     let worker_s = (secs * rayon::current_num_threads() as f64).max(1e-9);
     println!(
         "generated {written} samples ({skipped} already there), {images} images in {secs:.1} s: {:.2} samples/s; render {:.0}%, PNG encoding {:.0}% of worker time",
@@ -137,7 +221,6 @@ pub fn run(args: Args) -> Result<()> {
         100.0 * render / worker_s,
         100.0 * encode / worker_s,
     );
-    Ok(())
 }
 
 fn rayon_threads(n: usize) -> Result<()> {
