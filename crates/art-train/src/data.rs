@@ -41,6 +41,11 @@ pub struct SupervisionView {
     pub height: usize,
     /// Per part, `[h·w]` RGBA texels (row-major) as `[f32; 4]`.
     pub parts: Vec<Vec<[f32; 4]>>,
+    /// Where the frame has a depth and a part-index map (the input views of
+    /// a generated sample): per pixel of this view's `h·w`, the ray depth of
+    /// the nearest surface (object units) and its part index, or `None`
+    /// where no part is hit (the maps' pixel nearest to this pixel's centre).
+    pub surface: Option<Vec<Option<(f32, u8)>>>,
 }
 
 /// Everything one training step needs from a sample.
@@ -72,6 +77,44 @@ impl Targets {
             limit: pick(&self.limit, rows),
         }
     }
+}
+
+/// A frame's depth map (16-bit, object units × 1000, 0 = no hit) and
+/// part-index map (8-bit, 255 = background) as [`SupervisionView::surface`]
+/// at `w × h` (nearest pixel: the maps may be at the capture's resolution,
+/// the part images at the supervision resolution).
+fn load_surface(
+    depth: &Path,
+    partmask: &Path,
+    w: usize,
+    h: usize,
+) -> Result<Vec<Option<(f32, u8)>>, Error> {
+    let open =
+        |p: &Path| image::open(p).map_err(|source| Error::Image { path: p.to_path_buf(), source });
+    let d = open(depth)?.to_luma16();
+    let m = open(partmask)?.to_luma8();
+    if d.dimensions() != m.dimensions() {
+        return Err(Error::field(
+            partmask,
+            "size",
+            format!("is {:?}, the frame's depth map {:?}", m.dimensions(), d.dimensions()),
+        ));
+    }
+    let (dw, dh) = (d.width() as usize, d.height() as usize);
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        for x in 0..w {
+            let sx = ((x * 2 + 1) * dw / (2 * w)).min(dw - 1);
+            let sy = ((y * 2 + 1) * dh / (2 * h)).min(dh - 1);
+            let (z, k) =
+                (d.get_pixel(sx as u32, sy as u32).0[0], m.get_pixel(sx as u32, sy as u32).0[0]);
+            out.push(
+                (z > 0 && k != art_raster::BACKGROUND_PART)
+                    .then(|| (z as f32 / art_raster::DEPTH_SCALE, k)),
+            );
+        }
+    }
+    Ok(out)
 }
 
 fn load_rgba(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), Error> {
@@ -215,7 +258,18 @@ fn supervision_views(
             intrinsics: f.camera.intrinsics.cropped_resized(0.0, 0.0, scale, w as u32, h as u32),
             ..f.camera
         };
-        views.push(SupervisionView { camera, state: f.state, width: w, height: h, parts: images });
+        let surface = match (&f.depth, &f.partmask) {
+            (Some(d), Some(m)) => Some(load_surface(d, m, w, h)?),
+            _ => None,
+        };
+        views.push(SupervisionView {
+            camera,
+            state: f.state,
+            width: w,
+            height: h,
+            parts: images,
+            surface,
+        });
     }
     Ok(views)
 }

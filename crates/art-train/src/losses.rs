@@ -47,6 +47,11 @@ pub struct LossWeights {
     /// (off) in configurations written before it existed.
     #[serde(default)]
     pub eikonal: f64,
+    /// Per-part depth term on the rays of views with a depth map (beyond
+    /// the paper; see `step::depth_loss`); 0 (off) in configurations
+    /// written before it existed.
+    #[serde(default)]
+    pub depth: f64,
 }
 
 fn one() -> f64 {
@@ -55,7 +60,7 @@ fn one() -> f64 {
 
 impl LossWeights {
     /// Sets one weight by name (`rgb`, `mask`, `lpips`, `motion`, `bbox`, `giou`,
-    /// `axis`, `pivot`, `dynamics`, `existence`, `limit`, `eikonal`).
+    /// `axis`, `pivot`, `dynamics`, `existence`, `limit`, `eikonal`, `depth`).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), String> {
         if !value.is_finite() || value < 0.0 {
             return Err(format!("loss weight `{name}`: {value} is not a finite value ≥ 0"));
@@ -73,6 +78,7 @@ impl LossWeights {
             "existence" => &mut self.existence,
             "limit" => &mut self.limit,
             "eikonal" => &mut self.eikonal,
+            "depth" => &mut self.depth,
             other => return Err(format!("unknown loss weight `{other}`")),
         };
         *slot = value;
@@ -95,6 +101,7 @@ impl Default for LossWeights {
             existence: 0.1,
             limit: 1.0,
             eikonal: 0.1,
+            depth: 0.0,
         }
     }
 }

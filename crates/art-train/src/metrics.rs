@@ -34,6 +34,9 @@ pub struct StepMetrics {
     /// Eikonal term (0 when its weight is 0).
     #[serde(default)]
     pub eikonal: f32,
+    /// Depth term (0 when its weight is 0 or no view has a depth map).
+    #[serde(default)]
+    pub depth: f32,
     /// Per-part LPIPS of the step's crop (0 when the loss is off).
     #[serde(default)]
     pub lpips: f32,
@@ -102,7 +105,7 @@ pub fn articulation_error(out: &art_model::ModelOutput, sample: &TrainSample) ->
 impl StepMetrics {
     /// The per-object values that a batch averages, in one list (so adding a
     /// metric means adding it here once).
-    fn averaged_mut(&mut self) -> [&mut f32; 15] {
+    fn averaged_mut(&mut self) -> [&mut f32; 16] {
         [
             &mut self.loss,
             &mut self.rgb,
@@ -116,6 +119,7 @@ impl StepMetrics {
             &mut self.existence,
             &mut self.limit,
             &mut self.eikonal,
+            &mut self.depth,
             &mut self.lpips,
             &mut self.psnr,
             &mut self.articulation_error,

@@ -21,6 +21,11 @@ struct RayBatch {
     /// `[P][N]` RGB on the background and alpha.
     rgb: Vec<Vec<[f32; 3]>>,
     alpha: Vec<Vec<f32>>,
+    /// `[P][N]` ray depth of part `k`'s surface (object units) where the
+    /// ray's whole block shows part `k` nearest in a view with a depth map,
+    /// with weight 1 there and 0 elsewhere ([`depth_loss`]).
+    depth: Vec<Vec<f32>>,
+    depth_weight: Vec<Vec<f32>>,
 }
 
 /// Random rays of state `t`: `n` (view, pixel) picks among the state's
@@ -76,6 +81,8 @@ fn pick_rays(
         rays: Vec::with_capacity(n),
         rgb: vec![Vec::with_capacity(n); p],
         alpha: vec![Vec::with_capacity(n); p],
+        depth: vec![Vec::with_capacity(n); p],
+        depth_weight: vec![Vec::with_capacity(n); p],
     };
     for i in 0..n {
         let (v, bx, by) = if i < n_fg {
@@ -107,8 +114,65 @@ fn pick_rays(
             out.rgb[k].push(c.map(|x| x / count.max(1.0)));
             out.alpha[k].push(a / count.max(1.0));
         }
+        let (depth, part) = block_surface(v, bx, by, factor).unzip();
+        for k in 0..p {
+            let here = part == Some(k);
+            out.depth[k].push(if here { depth.unwrap_or(0.0) } else { 0.0 });
+            out.depth_weight[k].push(if here { 1.0 } else { 0.0 });
+        }
     }
     Some(out)
+}
+
+/// The mean ray depth and the part of block (`bx`, `by`) of `factor ×
+/// factor` pixels of `v`, where the view has a depth map and every pixel of
+/// the block inside the image shows the same part nearest.
+fn block_surface(v: &SupervisionView, bx: usize, by: usize, factor: usize) -> Option<(f32, usize)> {
+    let surface = v.surface.as_ref()?;
+    let (mut sum, mut count, mut part) = (0.0f32, 0usize, None);
+    for dy in 0..factor {
+        for dx in 0..factor {
+            let (x, y) = (bx * factor + dx, by * factor + dy);
+            if x >= v.width || y >= v.height {
+                continue;
+            }
+            let (d, k) = surface[y * v.width + x]?;
+            if part.is_some_and(|p| p != k) {
+                return None;
+            }
+            part = Some(k);
+            sum += d;
+            count += 1;
+        }
+    }
+    Some((sum / count.max(1) as f32, usize::from(part?)))
+}
+
+/// The depth loss (beyond the paper, which has no depth term; the
+/// generator writes depth maps, so training may use them): per part, on the
+/// rays where the part is the nearest surface, `(Σᵢ wᵢ tᵢ − (Σᵢ wᵢ)·d)²`
+/// with `d` the true ray depth, i.e. `O²·(t̄ − d)²` in terms of the part's
+/// opacity `O` and expected depth `t̄`. It moves the render's weight along
+/// the ray onto the surface without pulling the opacity, which the mask
+/// loss supervises. Mean over the weighted rays; `None` without any.
+fn depth_loss(
+    depth: Tensor<2>,
+    opacity: Tensor<2>,
+    target: &[Vec<f32>],
+    weight: &[Vec<f32>],
+    device: &Device,
+) -> Option<Tensor<1>> {
+    let total: f32 = weight.iter().flatten().sum();
+    if total <= 0.0 {
+        return None;
+    }
+    let shape = depth.dims();
+    let flat = |v: &[Vec<f32>]| {
+        let data: Vec<f32> = v.iter().flatten().copied().collect();
+        Tensor::<2>::from_data(TensorData::new(data, shape), device)
+    };
+    let residual = depth - opacity * flat(target);
+    Some((residual.powf_scalar(2.0) * flat(weight)).sum().reshape([1]) / total as f64)
 }
 
 /// A square `c × c` crop of one supervision view of state `t`, around a
@@ -221,8 +285,8 @@ pub(crate) fn object_losses(
     let kinds = joint_kinds(sample);
     let sampling = art_render::Sampling::Stratified { seed: rng.random() };
     let options = cfg.render_options(step, sample.background, sampling);
-    let (mut rgb_loss, mut mask_loss) = (zero(), zero());
-    let mut states = 0usize;
+    let (mut rgb_loss, mut mask_loss, mut depth_term) = (zero(), zero(), zero());
+    let (mut states, mut depth_states) = (0usize, 0usize);
     for t in 0..mcfg.states {
         let Some(batch) =
             pick_rays(sample, t, cfg.rays_per_state, factor, cfg.foreground_rays, rng)
@@ -232,10 +296,18 @@ pub(crate) fn object_losses(
         let n = batch.rays.len();
         let parts = Parts::from_model_output(&out, t, kinds.clone())?;
         let r = render(&net.decoder, &parts, &Rays::from_core(&batch.rays, device), &options)?;
-        let (mut rgb, mut opacity) = (r.parts.rgb, r.parts.opacity);
+        let (mut rgb, mut opacity, mut depth) = (r.parts.rgb, r.parts.opacity, r.parts.depth);
         if cfg.cut_render_gradients {
             rgb = rgb.detach();
             opacity = opacity.detach();
+            depth = depth.detach();
+        }
+        if w.depth > 0.0 {
+            let d = depth_loss(depth, opacity.clone(), &batch.depth, &batch.depth_weight, device);
+            if let Some(d) = d {
+                depth_term = depth_term + d;
+                depth_states += 1;
+            }
         }
         let target_rgb: Vec<f32> = batch.rgb.iter().flatten().flatten().copied().collect();
         let target_a: Vec<f32> = batch.alpha.iter().flatten().copied().collect();
@@ -248,6 +320,9 @@ pub(crate) fn object_losses(
     if states > 0 {
         rgb_loss = rgb_loss / states as f64;
         mask_loss = mask_loss / states as f64;
+    }
+    if depth_states > 0 {
+        depth_term = depth_term / depth_states as f64;
     }
     let lpips_loss = match lpips {
         Some(l) if w.lpips > 0.0 => {
@@ -282,7 +357,8 @@ pub(crate) fn object_losses(
         + lpips_loss.clone() * w.lpips
         + a.weighted(w)
         + existence.clone() * w.existence
-        + eikonal.clone() * w.eikonal;
+        + eikonal.clone() * w.eikonal
+        + depth_term.clone() * w.depth;
     let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
     let rgb_mse = scalar(&rgb_loss);
     let metrics = StepMetrics {
@@ -299,6 +375,7 @@ pub(crate) fn object_losses(
         existence: scalar(&existence),
         limit: scalar(&a.limit),
         eikonal: scalar(&eikonal),
+        depth: scalar(&depth_term),
         lpips: scalar(&lpips_loss),
         psnr: -10.0 * rgb_mse.max(1e-10).log10(),
         articulation_error: articulation_error(&out, sample),
@@ -311,4 +388,73 @@ pub(crate) fn object_losses(
 /// Waits for the device's queued work (for the step's time split).
 pub(crate) fn sync(device: &Device) -> Result<(), TrainError> {
     device.sync().map_err(|e| TrainError::Invalid(format!("device sync: {e:?}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use art_core::camera::{Camera, Intrinsics};
+
+    fn tensor(v: &[f32], shape: [usize; 2]) -> Tensor<2> {
+        Tensor::<2>::from_data(TensorData::new(v.to_vec(), shape), &Device::flex())
+    }
+
+    /// `(Σ wᵢ tᵢ − O·d)²` over the weighted rays: zero where the render's
+    /// weight sits on the surface, whatever the opacity; the unweighted
+    /// rays and parts do not count.
+    #[test]
+    fn the_depth_term_measures_the_weighted_rays_only() {
+        let device = Device::flex();
+        // 2 parts × 3 rays; premultiplied depths and opacities.
+        let opacity = tensor(&[1.0, 0.5, 1.0, 1.0, 1.0, 1.0], [2, 3]);
+        let depth = tensor(&[2.0, 1.25, 3.0, 9.0, 2.0, 2.0], [2, 3]);
+        let target = vec![vec![2.0, 2.5, 2.5], vec![0.0, 1.5, 0.0]];
+        let weight = vec![vec![1.0, 1.0, 1.0], vec![0.0, 1.0, 0.0]];
+        let got = depth_loss(depth, opacity, &target, &weight, &device).expect("weighted rays");
+        // rays: 0, 0, (3 − 2.5)² = 0.25 for part 0; (2 − 1.5)² = 0.25 for part 1.
+        assert!((got.into_scalar::<f32>() - 0.5 / 4.0).abs() < 1e-6);
+        let none = vec![vec![0.0; 3]; 2];
+        assert!(depth_loss(
+            tensor(&[0.0; 6], [2, 3]),
+            tensor(&[0.0; 6], [2, 3]),
+            &target,
+            &none,
+            &device
+        )
+        .is_none());
+    }
+
+    /// A block is a depth target only where every pixel shows the same part.
+    #[test]
+    fn a_block_has_a_surface_only_where_one_part_fills_it() {
+        let camera = Camera {
+            intrinsics: Intrinsics::from_fov(4, 2, 40f64.to_radians()),
+            world_from_camera: art_core::Isometry::identity(),
+        };
+        let hit = |d: f32, k: u8| Some((d, k));
+        let view = SupervisionView {
+            camera,
+            state: 0,
+            width: 4,
+            height: 2,
+            parts: vec![vec![[0.0; 4]; 8]],
+            // columns 0–1: part 0 at depths 1, 2, 3, 4; column 2: part 1;
+            // column 3: background.
+            surface: Some(vec![
+                hit(1.0, 0),
+                hit(2.0, 0),
+                hit(5.0, 1),
+                None,
+                hit(3.0, 0),
+                hit(4.0, 0),
+                hit(5.0, 0),
+                None,
+            ]),
+        };
+        assert_eq!(block_surface(&view, 0, 0, 2), Some((2.5, 0)));
+        assert_eq!(block_surface(&view, 1, 0, 2), None, "a block with background");
+        assert_eq!(block_surface(&view, 2, 0, 1), Some((5.0, 1)));
+        assert_eq!(block_surface(&view, 2, 1, 1), Some((5.0, 0)));
+        assert_eq!(block_surface(&SupervisionView { surface: None, ..view }, 0, 0, 2), None);
+    }
 }
