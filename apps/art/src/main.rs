@@ -61,6 +61,10 @@ enum Command {
     /// Reconstruct and score every sample of a dataset split, beside the
     /// mean-prior baseline: OUT/metrics.jsonl, OUT/report.md, OUT/*.png.
     Benchmark(commands::benchmark::Args),
+    /// Copy dataset samples with their input cameras carried into a random
+    /// world frame (scale, translation, rotation), the ground truth recording
+    /// it as capture_from_object: captures to test automatic normalisation on.
+    Repose(commands::repose::Args),
     /// Print a model preset's parameter count and forward FLOPs per component.
     ModelInfo(commands::model_info::Args),
     /// Pose an object folder (one holding parts.json) at joint values and
@@ -96,5 +100,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Benchmark(a) => benchmark::run(a),
         Command::ModelInfo(a) => model_info::run(a),
         Command::Pose(a) => pose::run(a),
+        Command::Repose(a) => repose::run(a),
     }
 }

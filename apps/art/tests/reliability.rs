@@ -397,15 +397,15 @@ fn without_masks_a_plain_background_is_keyed_out_and_a_cluttered_one_refused() {
 }
 
 #[test]
-fn cameras_moved_or_scaled_out_of_the_object_frame_are_refused_not_answered() {
+fn cameras_moved_or_scaled_out_of_the_object_frame_are_normalised_or_refused() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     let s = sample(d);
     // The reliability probe's cases: every camera translated by +100, or the
     // whole capture scaled ×100 (the images as they were).
-    for (name, edit) in [
-        ("moved", (|t: f64| t + 100.0) as fn(f64) -> f64),
-        ("scaled", (|t: f64| t * 100.0) as fn(f64) -> f64),
+    for (name, edit, centre, scale) in [
+        ("moved", (|t: f64| t + 100.0) as fn(f64) -> f64, 100.0, 1.0),
+        ("scaled", (|t: f64| t * 100.0) as fn(f64) -> f64, 0.0, 100.0),
     ] {
         let c = d.join(name);
         copy_dir(&s, &c);
@@ -420,12 +420,34 @@ fn cameras_moved_or_scaled_out_of_the_object_frame_are_refused_not_answered() {
             }
         }
         std::fs::write(&json_path, json.to_string()).expect("write");
-        let out = format!("{name}-rec");
-        let err = fails(d, &["reconstruct", name, "-o", &out]);
+        // Refused where normalising is not allowed, with nothing written.
+        let out = format!("{name}-refused");
+        let err = fails(d, &["reconstruct", name, "--normalise", "never", "-o", &out]);
         assert!(err.contains("frames[0].transform_matrix"), "{name}: {err}");
-        assert!(err.contains("not built yet") && err.contains("+Z up"), "{name}: {err}");
+        assert!(err.contains("+Z up") && err.contains("--normalise auto"), "{name}: {err}");
         assert!(!d.join(&out).exists(), "{name}: nothing written");
+        // By default the frame is estimated, said, and recorded.
+        let out = format!("{name}-rec");
+        let run = art_in(d, &["reconstruct", name, "-o", &out]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{name}: {stderr}");
+        assert!(
+            stderr.contains("not in the object frame") && stderr.contains("capture_from_object"),
+            "{stderr}"
+        );
+        let parts: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join(&out).join("parts.json")).expect("parts.json"),
+        )
+        .expect("json");
+        let frame = &parts["capture_from_object"];
+        let t: Vec<f64> = (0..3).map(|k| frame["translation"][k].as_f64().expect("t")).collect();
+        let got = frame["scale"].as_f64().expect("scale");
+        // The estimate is approximate (frame.rs): centre within 0.5 r, size within 30 %.
+        assert!(t.iter().all(|v| (v - centre).abs() < 0.5 * scale), "{name}: centre {t:?}");
+        assert!((got / scale - 1.0).abs() < 0.3, "{name}: scale {got}");
     }
-    // The capture as it was reconstructs.
+    // The capture as it was reconstructs in its own frame, with no record.
     ok(d, &["reconstruct", s.to_str().expect("utf-8"), "-o", "rec"]);
+    let parts = std::fs::read_to_string(d.join("rec/parts.json")).expect("parts.json");
+    assert!(!parts.contains("capture_from_object"));
 }

@@ -218,7 +218,12 @@ impl MeanPrior {
                 }
             })
             .collect();
-        Some(ArticulatedObject { radius: self.radius, category: Some(category.into()), parts })
+        Some(ArticulatedObject {
+            radius: self.radius,
+            category: Some(category.into()),
+            parts,
+            capture_from_object: None,
+        })
     }
 }
 
@@ -270,7 +275,12 @@ mod tests {
             values: vec![0.0, opening],
             mesh: None,
         };
-        ArticulatedObject { radius: 1.0, category: Some(cat.into()), parts: vec![base, door] }
+        ArticulatedObject {
+            radius: 1.0,
+            category: Some(cat.into()),
+            parts: vec![base, door],
+            capture_from_object: None,
+        }
     }
 
     #[test]

@@ -56,6 +56,7 @@ pub fn example_object() -> ArticulatedObject {
     let mut obj = ArticulatedObject {
         radius: 1.0,
         category: Some("example".into()),
+        capture_from_object: None,
         parts: vec![
             Part {
                 name: "base".into(),

@@ -1,4 +1,5 @@
-//! Axis-aligned boxes and rays in the object frame.
+//! Axis-aligned boxes and rays in the object frame, and the similarity that
+//! relates the object frame to another (a capture's world, an asset's source).
 
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
@@ -143,5 +144,145 @@ mod tests {
         let b = Aabb::from_min_max(Vec3::new(1.0, 1.0, 1.0), Vec3::new(3.0, 3.0, 3.0));
         assert!((a.intersection_volume(&b) - 1.0).abs() < 1e-12);
         assert!((a.union(&b).volume() - 27.0).abs() < 1e-12);
+    }
+}
+
+/// A similarity `x ↦ s·R·x + t` (FORMATS.md's `capture_from_object`: a
+/// point `x` of the object frame is `s·R·x + t` in the other frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Similarity {
+    pub rotation: nalgebra::Rotation3<f64>,
+    pub translation: Vec3,
+    pub scale: f64,
+}
+
+impl Similarity {
+    pub fn identity() -> Self {
+        Similarity {
+            rotation: nalgebra::Rotation3::identity(),
+            translation: Vec3::zeros(),
+            scale: 1.0,
+        }
+    }
+
+    /// `s·R·x + t`.
+    pub fn apply_point(&self, x: &Vec3) -> Vec3 {
+        self.rotation * x * self.scale + self.translation
+    }
+
+    /// `R·v` (a direction; no scale).
+    pub fn apply_direction(&self, v: &Vec3) -> Vec3 {
+        self.rotation * v
+    }
+
+    /// The inverse map `y ↦ Rᵀ(y − t)/s`.
+    pub fn inverse(&self) -> Similarity {
+        let r = self.rotation.inverse();
+        Similarity {
+            rotation: r,
+            translation: -(r * self.translation) / self.scale,
+            scale: 1.0 / self.scale,
+        }
+    }
+
+    /// `self ∘ other` (first `other`, then `self`).
+    pub fn compose(&self, other: &Similarity) -> Similarity {
+        Similarity {
+            rotation: self.rotation * other.rotation,
+            translation: self.apply_point(&other.translation),
+            scale: self.scale * other.scale,
+        }
+    }
+
+    /// A rigid pose `frame_from_local` carried through the map: the same
+    /// rotation composed, its origin mapped (a camera keeps its intrinsics).
+    pub fn apply_isometry(&self, pose: &crate::Isometry) -> crate::Isometry {
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&self.rotation) * pose.rotation;
+        let t = self.apply_point(&pose.translation.vector);
+        crate::Isometry::from_parts(nalgebra::Translation3::from(t), q)
+    }
+
+    /// Whether the map is the identity within `tol`.
+    pub fn is_identity(&self, tol: f64) -> bool {
+        (self.scale - 1.0).abs() <= tol
+            && self.translation.norm() <= tol
+            && (self.rotation.matrix() - nalgebra::Matrix3::identity()).abs().max() <= tol
+    }
+}
+
+/// FORMATS.md's JSON form: `{"rotation": [[3×3]], "translation": [x, y, z],
+/// "scale": s}` (rows of `R`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimilarityEntry {
+    pub rotation: [[f64; 3]; 3],
+    pub translation: [f64; 3],
+    pub scale: f64,
+}
+
+impl From<&Similarity> for SimilarityEntry {
+    fn from(s: &Similarity) -> Self {
+        let m = s.rotation.matrix();
+        SimilarityEntry {
+            rotation: std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)])),
+            translation: s.translation.into(),
+            scale: s.scale,
+        }
+    }
+}
+
+impl SimilarityEntry {
+    /// The similarity, or why the entry is not one (a rotation that is not
+    /// orthonormal with determinant 1, a scale that is not finite and
+    /// positive, a translation that is not finite).
+    pub fn to_similarity(&self) -> std::result::Result<Similarity, String> {
+        let m = nalgebra::Matrix3::from_fn(|i, j| self.rotation[i][j]);
+        let off = (m.transpose() * m - nalgebra::Matrix3::identity()).abs().max();
+        if !m.iter().all(|v| v.is_finite()) || off > 1e-6 || (m.determinant() - 1.0).abs() > 1e-6 {
+            return Err(
+                "rotation is not a rotation matrix (orthonormal rows, determinant 1)".into()
+            );
+        }
+        if !(self.scale.is_finite() && self.scale > 0.0) {
+            return Err(format!("scale {} is not a finite value > 0", self.scale));
+        }
+        if !self.translation.iter().all(|v| v.is_finite()) {
+            return Err("translation is not finite".into());
+        }
+        Ok(Similarity {
+            rotation: nalgebra::Rotation3::from_matrix_unchecked(m),
+            translation: Vec3::from(self.translation),
+            scale: self.scale,
+        })
+    }
+}
+
+#[cfg(test)]
+mod similarity_tests {
+    use super::*;
+
+    #[test]
+    fn a_similarity_and_its_inverse_undo_each_other() {
+        let s = Similarity {
+            rotation: nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 1.1),
+            translation: Vec3::new(5.0, -2.0, 100.0),
+            scale: 7.5,
+        };
+        let x = Vec3::new(0.2, -0.7, 0.4);
+        let y = s.apply_point(&x);
+        assert!((y - (s.rotation * x * 7.5 + s.translation)).norm() < 1e-12);
+        assert!((s.inverse().apply_point(&y) - x).norm() < 1e-12);
+        assert!(s.compose(&s.inverse()).is_identity(1e-12));
+        let pose = crate::Isometry::new(Vec3::new(1.0, 2.0, 3.0), Vec3::new(0.1, 0.2, -0.3));
+        let moved = s.apply_isometry(&pose);
+        // A camera carried by the map: its centre mapped, its directions rotated.
+        assert!(
+            (moved.translation.vector - s.apply_point(&pose.translation.vector)).norm() < 1e-12
+        );
+        let dir = moved.rotation * Vec3::z();
+        assert!((dir - s.rotation * (pose.rotation * Vec3::z())).norm() < 1e-12);
+        let entry = SimilarityEntry::from(&s);
+        assert_eq!(entry.to_similarity().map(|b| (b.apply_point(&x) - y).norm() < 1e-12), Ok(true));
+        let bad = SimilarityEntry { scale: -1.0, ..entry };
+        assert!(bad.to_similarity().is_err());
     }
 }

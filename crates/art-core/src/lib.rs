@@ -28,7 +28,7 @@ pub mod mesh;
 pub mod object;
 
 pub use error::{Error, Result};
-pub use geometry::{Aabb, Ray};
+pub use geometry::{Aabb, Ray, Similarity, SimilarityEntry};
 pub use mesh::{Texture, TriMesh};
 pub use object::{ArticulatedObject, Joint, JointKind, Motion, Part};
 

@@ -105,6 +105,17 @@ impl TriMesh {
         out
     }
 
+    /// The mesh carried by a similarity (`s·R·x + t`; UVs, colours and
+    /// texture kept).
+    pub fn mapped(&self, sim: &crate::Similarity) -> TriMesh {
+        let mut out = self.clone();
+        for p in &mut out.positions {
+            let q = sim.apply_point(&Vec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+            *p = [q.x as f32, q.y as f32, q.z as f32];
+        }
+        out
+    }
+
     /// The mesh scaled about the origin, then translated.
     pub fn scaled_translated(&self, scale: f64, offset: Vec3) -> TriMesh {
         let mut out = self.clone();

@@ -97,9 +97,40 @@ pub struct ArticulatedObject {
     /// Generator category (ground truth), if known.
     pub category: Option<String>,
     pub parts: Vec<Part>,
+    /// Where the object frame sits in the capture it was reconstructed
+    /// from, when that capture was in another frame (`art reconstruct`
+    /// normalised it; FORMATS.md's `capture_from_object`); `None`: the same
+    /// frame.
+    pub capture_from_object: Option<crate::Similarity>,
 }
 
 impl ArticulatedObject {
+    /// The object carried into another frame by `sim` (`x ↦ s·R·x + t`):
+    /// meshes, pivots and axes exactly, prismatic limits and values scaled
+    /// by `s`; each box becomes the axis-aligned box of its mapped corners
+    /// (exact when `R` permutes axes, larger otherwise). `radius`,
+    /// `category` and `capture_from_object` are kept.
+    pub fn mapped(&self, sim: &crate::Similarity) -> ArticulatedObject {
+        let mut out = self.clone();
+        for p in &mut out.parts {
+            let corners: Vec<crate::Vec3> =
+                p.bbox.corners().iter().map(|c| sim.apply_point(c)).collect();
+            if let Some(b) = crate::Aabb::from_points(corners) {
+                p.bbox = b;
+            }
+            p.mesh = p.mesh.as_ref().map(|m| m.mapped(sim));
+            if let Some(j) = p.joint.as_mut() {
+                j.axis = crate::UnitVec3::new_normalize(sim.apply_direction(&j.axis.into_inner()));
+                j.pivot = sim.apply_point(&j.pivot);
+                if j.kind == JointKind::Prismatic {
+                    j.limits = j.limits.map(|v| v * sim.scale);
+                    p.values.iter_mut().for_each(|v| *v *= sim.scale);
+                }
+            }
+        }
+        out
+    }
+
     /// Number of observed states (the length of every part's `values`).
     pub fn state_count(&self) -> usize {
         self.parts.first().map_or(0, |p| p.values.len())

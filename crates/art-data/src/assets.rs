@@ -205,17 +205,9 @@ pub struct SourceMap {
     pub urdf: PathBuf,
     /// A point `x` of the source's root-link frame, at the rest state, is
     /// `scale · rotation · x + translation` in the object frame.
-    pub object_from_source: Similarity,
+    pub object_from_source: art_core::SimilarityEntry,
     /// One entry per part, in part order.
     pub parts: Vec<SourcePart>,
-}
-
-/// `x ↦ scale · rotation · x + translation`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Similarity {
-    pub rotation: [[f64; 3]; 3],
-    pub translation: [f64; 3],
-    pub scale: f64,
 }
 
 /// One part's origin in the source.
@@ -504,7 +496,8 @@ pub fn import_urdf(path: &Path, frame: SourceFrame, radius: f64) -> Result<Impor
         object_parts.push(Part { name, bbox, joint, values: vec![], mesh: Some(mesh) });
     }
     let category = category_of(path);
-    let mut object = ArticulatedObject { radius, category, parts: object_parts };
+    let mut object =
+        ArticulatedObject { radius, category, parts: object_parts, capture_from_object: None };
     let (centre, r) = bounding_sphere(&object);
     if r <= 0.0 {
         return Err(refuse("its geometry has no extent".into()));
@@ -525,15 +518,11 @@ pub fn import_urdf(path: &Path, frame: SourceFrame, radius: f64) -> Result<Impor
     }
     object.parts = sorted;
     let scale = radius / r;
-    let m = object_from_source.matrix();
-    let t = -centre * scale;
+    let object_from_source =
+        art_core::Similarity { rotation: object_from_source, translation: -centre * scale, scale };
     let source = SourceMap {
         urdf: std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
-        object_from_source: Similarity {
-            rotation: std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)])),
-            translation: [t.x, t.y, t.z],
-            scale,
-        },
+        object_from_source: (&object_from_source).into(),
         parts: ordered,
     };
     Ok(Imported { spec: ObjectSpec { object, requires: vec![] }, source })

@@ -19,4 +19,5 @@ pub use categories::{build_object, Category, ObjectSpec};
 pub mod dataset;
 pub mod preprocess;
 pub mod preview;
+pub mod repose;
 pub mod sample;

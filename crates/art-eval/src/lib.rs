@@ -360,10 +360,29 @@ pub fn evaluate_reconstruction(
     opts: &EvalOptions,
 ) -> Result<Metrics, EvalError> {
     let pred_path = pred_dir.join("parts.json");
-    let pred = with_box_meshes(read_parts_json(&pred_path, true)?);
+    let pred = in_frame_of(with_box_meshes(read_parts_json(&pred_path, true)?), gt);
     let mut m = evaluate_objects(&pred, gt, novel, opts, &pred_path)?;
     m.runtime_s = read_runtime(&pred_dir.join("timings.json"))?;
     Ok(m)
+}
+
+/// `pred` in the object frame of `gt`: where either records
+/// `capture_from_object` (a reconstruction of a capture in another frame,
+/// or a ground truth whose capture was re-posed), the prediction is carried
+/// through the capture's frame into the truth's, `gt_from_pred =
+/// (capture_from_gt)⁻¹ ∘ capture_from_pred` (a missing one is the
+/// identity), so that every metric compares in the truth's object frame as
+/// FORMATS.md defines them. Boxes become the axis-aligned boxes of their
+/// mapped corners ([`ArticulatedObject::mapped`]).
+pub fn in_frame_of(pred: ArticulatedObject, gt: &ArticulatedObject) -> ArticulatedObject {
+    let id = art_core::Similarity::identity();
+    let capture_from_pred = pred.capture_from_object.unwrap_or(id);
+    let capture_from_gt = gt.capture_from_object.unwrap_or(id);
+    let gt_from_pred = capture_from_gt.inverse().compose(&capture_from_pred);
+    if gt_from_pred.is_identity(1e-12) {
+        return pred;
+    }
+    ArticulatedObject { capture_from_object: gt.capture_from_object, ..pred.mapped(&gt_from_pred) }
 }
 
 /// Writes `metrics.json` atomically (pretty-printed; `null` for undefined
@@ -415,6 +434,40 @@ pub fn lpips_hook(lpips: art_lpips::Lpips, device: burn::tensor::Device) -> Lpip
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A prediction made in a capture's frame (the truth carried there by a
+    /// similarity that keeps axes axis-aligned, and recording it) scores as
+    /// the truth itself once carried back: every metric in the truth's frame.
+    #[test]
+    fn a_prediction_in_another_frame_is_scored_in_the_truths() {
+        let gt = art_core::example::example_object();
+        let capture_from_object = art_core::Similarity {
+            rotation: art_core::nalgebra::Rotation3::from_axis_angle(
+                &art_core::Vec3::z_axis(),
+                std::f64::consts::FRAC_PI_2,
+            ),
+            translation: art_core::Vec3::new(100.0, -3.0, 40.0),
+            scale: 20.0,
+        };
+        // The reconstruction's object frame is the capture's frame itself here.
+        let pred = ArticulatedObject {
+            capture_from_object: Some(art_core::Similarity::identity()),
+            ..gt.mapped(&capture_from_object)
+        };
+        let truth =
+            ArticulatedObject { capture_from_object: Some(capture_from_object), ..gt.clone() };
+        let back = in_frame_of(pred.clone(), &truth);
+        let opts = EvalOptions { novel_views: false, ..Default::default() };
+        let m = evaluate_objects(&back, &truth, None, &opts, Path::new("pred")).expect("scores");
+        assert!(m.chamfer.expect("chamfer") < 1e-8, "{m:?}");
+        assert!(m.giou_dist.expect("giou") < 1e-3 && m.axis_err_deg.expect("axis") < 1e-4, "{m:?}");
+        assert!(m.pivot_err.expect("pivot") < 1e-6, "{m:?}");
+        // Without the records, the same prediction is far off.
+        let raw = ArticulatedObject { capture_from_object: None, ..pred };
+        let m = evaluate_objects(&in_frame_of(raw, &gt), &gt, None, &opts, Path::new("pred"))
+            .expect("scores");
+        assert!(m.chamfer.expect("chamfer") > 1.0);
+    }
 
     #[test]
     fn metrics_serialise_as_formats_md() {

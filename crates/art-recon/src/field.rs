@@ -253,6 +253,7 @@ mod tests {
         let object = ArticulatedObject {
             radius: 1.0,
             category: None,
+            capture_from_object: None,
             parts: vec![
                 part(centers[0], None),
                 part(

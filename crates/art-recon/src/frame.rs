@@ -2,9 +2,10 @@
 //! for the object at the origin, inside a sphere of radius `r`, with +Z up;
 //! the network was trained only on such captures and, given cameras moved
 //! or scaled away from it, answers with a flat or distorted object without
-//! any sign of trouble. Automatic normalisation (estimating the frame from
-//! the masks) is not built yet, so a capture that is clearly not in the
-//! frame is refused with an error that says what is wrong.
+//! any sign of trouble. A capture that is clearly not in the frame is
+//! normalised ([`estimate_object_frame`], `art reconstruct --normalise
+//! auto`, the default) or refused with an error that says what is wrong
+//! (`--normalise never`).
 //!
 //! Two checks, on what every capture has (cameras and masks):
 //! - **where the object is**: most of each frame's mask must lie inside the
@@ -18,7 +19,8 @@
 //!   standing upright does; a capture rotated onto its side does not.
 
 use art_core::camera::Camera;
-use art_core::Vec3;
+use art_core::nalgebra;
+use art_core::{Similarity, Vec3};
 
 /// The sphere whose image must hold most of each mask, as a multiple of `r`.
 pub const SPHERE_MARGIN: f64 = 1.5;
@@ -86,8 +88,7 @@ pub fn check_object_frame(
     radius: f64,
 ) -> Result<(), OffFrame> {
     let hint = "art reconstruct needs the object at the origin inside a sphere of radius 1 with \
-                +Z up (FORMATS.md); move, scale or rotate the cameras so that it is (automatic \
-                normalisation is not built yet)";
+                +Z up (FORMATS.md); move, scale or rotate the cameras so that it is";
     for (i, &(mask, w, h, camera)) in frames.iter().enumerate() {
         let d = camera.origin().norm();
         if d <= radius {
@@ -126,6 +127,244 @@ pub fn check_object_frame(
         });
     }
     Ok(())
+}
+
+/// Voxels per side of each carving pass of [`estimate_object_frame`].
+pub const HULL_CELLS: usize = 48;
+/// Yaw steps of the footprint search (per 90°).
+const YAW_STEPS: usize = 90;
+/// The front snaps to a face of the hull's footprint within this angle of
+/// the cameras' mean direction (degrees).
+pub const MAX_FACE_SNAP_DEG: f64 = 20.0;
+/// The silhouette radius (the widest mask over the views, as a distance at
+/// the camera's range, from the centre estimate) over the rest-state
+/// object's bounding-sphere radius, as measured on 39 generated test
+/// samples (3 of each of the 13 categories, 4 views × 2 states): 1.15
+/// median, 0.94–1.34. It is larger than 1 because the states open parts
+/// beyond the rest-state sphere and the centre is not exact.
+pub const SILHOUETTE_OVER_RADIUS: f64 = 1.15;
+
+/// A capture's object frame, as [`estimate_object_frame`] finds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatedFrame {
+    /// A point `x` of the object frame is `s·R·x + t` in the capture.
+    pub capture_from_object: Similarity,
+    /// Voxels of the visual hull (at the final pass's resolution).
+    pub hull_voxels: usize,
+    /// How "up" was found: `"given"`, `"cameras"` (the direction every
+    /// camera's image x-axis is perpendicular to) or `"mean camera up"`.
+    pub up_from: &'static str,
+}
+
+/// The mask value at the pixel nearest to `(px, py)`, `None` outside.
+fn mask_at(mask: &[f32], w: usize, h: usize, px: f64, py: f64) -> Option<f32> {
+    if !(px >= 0.0 && py >= 0.0 && px < w as f64 && py < h as f64) {
+        return None;
+    }
+    Some(mask[py as usize * w + px as usize])
+}
+
+/// The voxel centres of the cube `centre ± half` (`cells`³) that every
+/// frame's mask keeps: a voxel is carved by a frame where it falls outside
+/// the mask, outside the image or behind the camera (every view of a
+/// capture shows the whole object, as the network's preprocessing assumes).
+fn carve(
+    frames: &[(&[f32], usize, usize, &Camera)],
+    centre: Vec3,
+    half: f64,
+    cells: usize,
+) -> Vec<Vec3> {
+    let step = 2.0 * half / cells as f64;
+    let mut kept = vec![];
+    for k in 0..cells {
+        for j in 0..cells {
+            for i in 0..cells {
+                let x = centre + Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * step
+                    - Vec3::repeat(half);
+                let inside = frames.iter().all(|&(mask, w, h, cam)| {
+                    cam.project(&x)
+                        .and_then(|(px, py, _)| mask_at(mask, w, h, px, py))
+                        .is_some_and(|m| m > 0.5)
+                });
+                if inside {
+                    kept.push(x);
+                }
+            }
+        }
+    }
+    kept
+}
+
+/// Estimates the object frame of a capture that is not in it (automatic
+/// normalisation): frames `(mask, width, height, camera)` of every state.
+/// It is approximate; on 39 generated test samples (4 views × 2 states) the
+/// centre was off by 0.14 r on average (0.45 at worst, a laptop whose lid
+/// opens upwards), the radius within 0.82–1.17 r, the front off by 7.5° on
+/// average (34° at worst).
+///
+/// - **Centre**: the point nearest (least squares) to the rays through the
+///   masks' centroids.
+/// - **Size**: the widest silhouette over the views (the largest angle from
+///   the centre's ray to a mask pixel's, at the camera's distance), over
+///   [`SILHOUETTE_OVER_RADIUS`]. (The visual hull, below, is too large for
+///   this with views from one side only: 1.0–2.0 r on the same samples.)
+/// - **Up**: `up` when given; otherwise the direction that every camera's
+///   image x-axis is perpendicular to (upright cameras have no roll, so
+///   their x-axes are horizontal), signed like their image-up; the mean
+///   image-up where the x-axes do not pin it down (all cameras at one
+///   azimuth).
+/// - **Front**: the cameras' mean horizontal direction from the centre
+///   (captures are taken from in front), snapped to a face of the smallest
+///   rectangle around the footprint of the masks' visual hull ([`HULL_CELLS`]³
+///   voxels carved by every mask, twice) where one is within
+///   [`MAX_FACE_SNAP_DEG`]: object frames follow the faces of box-like
+///   objects.
+pub fn estimate_object_frame(
+    frames: &[(&[f32], usize, usize, &Camera)],
+    radius: f64,
+    up: Option<Vec3>,
+) -> Result<EstimatedFrame, String> {
+    if frames.len() < 2 {
+        return Err("at least two views are needed to estimate the object frame".into());
+    }
+    // The point nearest to the rays through the masks' centroids.
+    let (mut a, mut b) = (nalgebra::Matrix3::<f64>::zeros(), Vec3::zeros());
+    for &(mask, w, h, cam) in frames {
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+        for (i, &m) in mask.iter().enumerate().take(w * h) {
+            if m > 0.5 {
+                sx += (i % w) as f64 + 0.5;
+                sy += (i / w) as f64 + 0.5;
+                n += 1.0;
+            }
+        }
+        if n == 0.0 {
+            return Err("a frame's mask is empty".into());
+        }
+        let ray = cam.ray_through(sx / n, sy / n);
+        let p = nalgebra::Matrix3::identity() - ray.direction * ray.direction.transpose();
+        a += p;
+        b += p * ray.origin;
+    }
+    let centre0 =
+        a.try_inverse().map(|inv| inv * b).filter(|c| c.iter().all(|v| v.is_finite())).ok_or(
+            "the cameras' rays through the masks do not cross: the views do not share an object",
+        )?;
+    let nearest =
+        frames.iter().map(|f| (f.3.origin() - centre0).norm()).fold(f64::INFINITY, f64::min);
+    let first = carve(frames, centre0, 0.75 * nearest, HULL_CELLS);
+    if first.is_empty() {
+        return Err("no point lies inside every mask: the masks and cameras disagree".into());
+    }
+    let bbox = art_core::Aabb::from_points(first.iter().copied()).ok_or("empty hull")?;
+    let pad = 2.0 * 1.5 * nearest / HULL_CELLS as f64;
+    let hull = carve(frames, bbox.center, 0.5 * bbox.size.max() + pad, HULL_CELLS);
+    if hull.len() < 8 {
+        return Err("the masks' visual hull is a few voxels: the masks and cameras disagree".into());
+    }
+    // Up.
+    let (up, up_from) = match up {
+        Some(u) if u.norm() > 0.0 => (u.normalize(), "given"),
+        Some(_) => return Err("--up must not be the zero vector".into()),
+        None => {
+            let mut m = nalgebra::Matrix3::<f64>::zeros();
+            let mut mean_up = Vec3::zeros();
+            for f in frames {
+                let r = f.3.world_from_camera.rotation;
+                let x = r * Vec3::x();
+                m += x * x.transpose();
+                mean_up += r * Vec3::y();
+            }
+            let eig = m.symmetric_eigen();
+            let mut order: Vec<usize> = (0..3).collect();
+            order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+            let (low, mid) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+            if mid > 0.0 && low < 0.3 * mid {
+                let v: Vec3 = eig.eigenvectors.column(order[0]).into_owned();
+                (if v.dot(&mean_up) < 0.0 { -v } else { v }, "cameras")
+            } else {
+                (mean_up.normalize(), "mean camera up")
+            }
+        }
+    };
+    // A horizontal basis, and the footprint's best yaw.
+    let e1 = {
+        let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+        (t - up * t.dot(&up)).normalize()
+    };
+    let e2 = up.cross(&e1);
+    let flat: Vec<(f64, f64)> = hull.iter().map(|p| (p.dot(&e1), p.dot(&e2))).collect();
+    let area = |theta: f64| {
+        let (c, s) = (theta.cos(), theta.sin());
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &(u, v) in &flat {
+            let q = [c * u + s * v, -s * u + c * v];
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
+            }
+        }
+        (hi[0] - lo[0]) * (hi[1] - lo[1])
+    };
+    let theta = (0..YAW_STEPS)
+        .map(|i| i as f64 * std::f64::consts::FRAC_PI_2 / YAW_STEPS as f64)
+        .min_by(|a, b| area(*a).total_cmp(&area(*b)))
+        .unwrap_or(0.0);
+    let face = e1 * theta.cos() + e2 * theta.sin();
+    let faces = [face, up.cross(&face), -face, -up.cross(&face)];
+    let toward_cameras: Vec3 = frames
+        .iter()
+        .map(|f| {
+            let d = f.3.origin() - centre0;
+            (d - up * d.dot(&up)).normalize()
+        })
+        .sum();
+    // The front: the footprint's face nearest the cameras' mean direction,
+    // where one is within `MAX_FACE_SNAP_DEG` of it; else that direction
+    // itself (a round footprint has no faces to snap to).
+    let seen_from = toward_cameras.try_normalize(1e-9).unwrap_or(face);
+    let nearest_face = faces
+        .into_iter()
+        .max_by(|a, b| a.dot(&seen_from).total_cmp(&b.dot(&seen_from)))
+        .unwrap_or(face);
+    let front = if nearest_face.dot(&seen_from) >= MAX_FACE_SNAP_DEG.to_radians().cos() {
+        nearest_face
+    } else {
+        seen_from
+    };
+    // Object axes in the capture: Z up, Y away from the front.
+    let (z, y) = (up, -front);
+    let x = y.cross(&z);
+    let rotation =
+        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    // The size: the largest angle between the ray to the centre and a mask
+    // pixel's ray, as a distance at the camera's range.
+    let silhouette = frames
+        .iter()
+        .map(|&(mask, w, h, cam)| {
+            let to = (centre0 - cam.origin()).normalize();
+            let mut widest: f64 = 0.0;
+            for (i, &m) in mask.iter().enumerate().take(w * h) {
+                if m > 0.5 {
+                    let d = cam.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5).direction;
+                    widest = widest.max(d.dot(&to).clamp(-1.0, 1.0).acos());
+                }
+            }
+            (centre0 - cam.origin()).norm() * widest.min(std::f64::consts::FRAC_PI_2).sin()
+        })
+        .fold(0.0, f64::max);
+    if silhouette <= 0.0 {
+        return Err("the masks have no extent".into());
+    }
+    Ok(EstimatedFrame {
+        capture_from_object: Similarity {
+            rotation,
+            translation: centre0,
+            scale: silhouette / SILHOUETTE_OVER_RADIUS / radius,
+        },
+        hull_voxels: hull.len(),
+        up_from,
+    })
 }
 
 #[cfg(test)]
@@ -202,5 +441,39 @@ mod tests {
             .collect();
         let e = check(&sideways, Vec3::zeros(), 0.8).expect_err("sideways");
         assert!(e.frame.is_none() && e.message.contains("not upright"), "{}", e.message);
+    }
+
+    /// A ball: the estimate finds its centre and size, and the cameras' up;
+    /// the same cameras moved, scaled and turned give the same estimate
+    /// carried along (the estimate commutes with a change of frame).
+    #[test]
+    fn the_frame_of_a_ball_is_found_in_any_frame() {
+        let cams = cameras(Vec3::zeros(), 1.0);
+        let masks: Vec<Vec<f32>> = cams.iter().map(|c| ball_mask(c, Vec3::zeros(), 0.8)).collect();
+        let frames: Vec<(&[f32], usize, usize, &Camera)> =
+            masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
+        let est = estimate_object_frame(&frames, 1.0, None).expect("estimate");
+        let s = est.capture_from_object;
+        assert!(s.translation.norm() < 0.02, "centre {:?}", s.translation);
+        // A ball's silhouette is its radius exactly.
+        assert!((s.scale * SILHOUETTE_OVER_RADIUS - 0.8).abs() < 0.02, "radius {}", s.scale);
+        assert!((s.rotation * Vec3::z() - Vec3::z()).norm() < 1e-6, "up");
+        assert_eq!(est.up_from, "cameras");
+        let moved = Similarity {
+            rotation: nalgebra::Rotation3::from_euler_angles(0.4, -1.1, 2.0),
+            translation: Vec3::new(100.0, -40.0, 7.0),
+            scale: 9.0,
+        };
+        let cams2: Vec<Camera> = cams
+            .iter()
+            .map(|c| Camera { world_from_camera: moved.apply_isometry(&c.world_from_camera), ..*c })
+            .collect();
+        let frames2: Vec<(&[f32], usize, usize, &Camera)> =
+            masks.iter().zip(&cams2).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
+        let s2 = estimate_object_frame(&frames2, 1.0, None).expect("estimate").capture_from_object;
+        let want = moved.compose(&s);
+        assert!((s2.translation - want.translation).norm() < 1e-6 * 9.0, "centre");
+        assert!((s2.scale - want.scale).abs() < 1e-6 * 9.0, "scale");
+        assert!((s2.rotation * Vec3::z() - want.rotation * Vec3::z()).norm() < 1e-6, "up");
     }
 }

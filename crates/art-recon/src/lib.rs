@@ -29,7 +29,7 @@ pub use field::{
     FIELD_CONFIG_KEY,
 };
 pub use pipeline::{
-    load_weights, object_from_output, reconstruct, PartCount, PartMeshProfile, Progress,
+    load_weights, object_from_output, reconstruct, Normalise, PartCount, PartMeshProfile, Progress,
     ProgressFn, ReconOptions, Reconstruction, Timings, Weights, MIN_OBJECT_FRACTION,
     MIN_OBJECT_PIXELS, READ_MAX_SIDE,
 };

@@ -51,6 +51,24 @@ pub struct ReconOptions {
     /// Refine the prediction on the capture itself (`--refine`,
     /// [`crate::refine`]); `None` is the feed-forward result alone.
     pub refine: Option<RefineOptions>,
+    /// When to estimate the object frame from the capture (`--normalise`).
+    pub normalise: Normalise,
+    /// The capture's up direction, when known (`--up`); else estimated.
+    pub up: Option<art_core::Vec3>,
+}
+
+/// When `art reconstruct` estimates the object frame
+/// ([`crate::frame::estimate_object_frame`]) and runs the network in it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Normalise {
+    /// Only for a capture that is not in the object frame
+    /// ([`crate::frame::check_object_frame`] fails).
+    #[default]
+    Auto,
+    /// Always (a capture whose frame is known to be arbitrary).
+    Always,
+    /// Never: a capture not in the object frame is refused.
+    Never,
 }
 
 /// A progress hook of [`reconstruct`]: called with the stage's name, the
@@ -88,6 +106,8 @@ impl Default for ReconOptions {
             max_triangles: 40_000,
             progress: Progress::default(),
             refine: None,
+            normalise: Normalise::Auto,
+            up: None,
         }
     }
 }
@@ -252,7 +272,7 @@ pub fn object_from_output(
             }
         })
         .collect();
-    ArticulatedObject { radius: cfg.radius, category: None, parts }
+    ArticulatedObject { radius: cfg.radius, category: None, parts, capture_from_object: None }
 }
 
 /// Longest image side kept when reading a capture: larger images are
@@ -263,6 +283,98 @@ pub const READ_MAX_SIDE: u32 = 1024;
 pub const MIN_OBJECT_PIXELS: f64 = 16.0;
 /// …and at least this fraction of it; less is an empty or failed mask.
 pub const MIN_OBJECT_FRACTION: f64 = 1e-4;
+
+/// Frames owned as `(mask, width, height, camera)` lent as
+/// [`crate::frame`] takes them.
+type OwnedFrame = (Vec<f32>, usize, usize, art_core::camera::Camera);
+
+fn borrow(f: &[OwnedFrame]) -> Vec<(&[f32], usize, usize, &art_core::camera::Camera)> {
+    f.iter().map(|(m, w, h, c)| (m.as_slice(), *w, *h, c)).collect()
+}
+
+/// The capture's frame (cameras already read, masks made): `None` when it
+/// is the object frame, or the estimated `capture_from_object` when it is
+/// not (or `opts.normalise` says always); an error naming the frame and
+/// field when it is not and may not be normalised, or cannot be.
+fn object_frame(
+    images: &[(art_core::formats::capture::FrameImage, art_core::camera::Camera)],
+    json: &Path,
+    radius: f64,
+    opts: &ReconOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Option<art_core::Similarity>, ReconError> {
+    use crate::frame::{check_object_frame, estimate_object_frame};
+    let framed = |cams: &[art_core::camera::Camera]| -> Vec<OwnedFrame> {
+        images
+            .iter()
+            .zip(cams)
+            .filter_map(|((img, _), cam)| {
+                img.mask.clone().map(|m| (m, img.width as usize, img.height as usize, *cam))
+            })
+            .collect()
+    };
+    let cameras: Vec<art_core::camera::Camera> = images.iter().map(|(_, c)| *c).collect();
+    let frames = framed(&cameras);
+    let check = check_object_frame(&borrow(&frames), radius);
+    let field = |frame: Option<usize>| {
+        frame.map_or("frames[].transform_matrix".to_string(), |i| {
+            format!("frames[{i}].transform_matrix")
+        })
+    };
+    let why = match (opts.normalise, check) {
+        (Normalise::Never, Err(off)) => {
+            return Err(art_core::Error::field(
+                json,
+                field(off.frame),
+                format!("{} (or let art estimate it: --normalise auto)", off.message),
+            )
+            .into())
+        }
+        (Normalise::Never, Ok(())) | (Normalise::Auto, Ok(())) => return Ok(None),
+        (Normalise::Auto, Err(off)) => off.message,
+        (Normalise::Always, _) => "--normalise always".to_string(),
+    };
+    let estimated = estimate_object_frame(&borrow(&frames), radius, opts.up).map_err(|m| {
+        art_core::Error::field(
+            json,
+            "frames[].transform_matrix",
+            format!("cannot estimate the object frame: {m}"),
+        )
+    })?;
+    let s = estimated.capture_from_object;
+    let moved: Vec<art_core::camera::Camera> = cameras
+        .iter()
+        .map(|c| art_core::camera::Camera {
+            world_from_camera: s.inverse().apply_isometry(&c.world_from_camera),
+            ..*c
+        })
+        .collect();
+    if let Err(off) = check_object_frame(&borrow(&framed(&moved)), radius) {
+        return Err(art_core::Error::field(
+            json,
+            field(off.frame),
+            format!("the estimated object frame does not hold the object either: {}", off.message),
+        )
+        .into());
+    }
+    let up = s.rotation * art_core::Vec3::z();
+    warnings.push(format!(
+        "the capture is not in the object frame ({}); estimated it from the masks' visual hull \
+         ({} voxels): centre ({:.3}, {:.3}, {:.3}), radius {:.3}, up ({:.2}, {:.2}, {:.2}) from the \
+         {}; parts.json records it as capture_from_object",
+        why.split(';').next().unwrap_or(&why),
+        estimated.hull_voxels,
+        s.translation.x,
+        s.translation.y,
+        s.translation.z,
+        s.scale * radius,
+        up.x,
+        up.y,
+        up.z,
+        estimated.up_from,
+    ));
+    Ok(Some(s))
+}
 
 /// Reconstructs the capture at `capture_dir` with `weights`.
 pub fn reconstruct(
@@ -367,19 +479,16 @@ pub fn reconstruct(
         images.push((img, camera));
         opts.progress.report("reading frames", i + 1, cap.frames.len());
     }
-    // Refuse a capture whose cameras are not in the object frame, before the
-    // network answers it with a flat or distorted object.
-    let framed: Vec<(&[f32], usize, usize, &art_core::camera::Camera)> = images
-        .iter()
-        .filter_map(|(img, cam)| {
-            img.mask.as_deref().map(|m| (m, img.width as usize, img.height as usize, cam))
-        })
-        .collect();
-    if let Err(off) = crate::frame::check_object_frame(&framed, cfg.radius) {
-        let field = off.frame.map_or("frames[].transform_matrix".to_string(), |i| {
-            format!("frames[{i}].transform_matrix")
-        });
-        return Err(art_core::Error::field(&json, field, off.message).into());
+    // A capture whose cameras are not in the object frame is normalised
+    // (or, with `Normalise::Never`, refused) before the network answers it
+    // with a flat or distorted object.
+    let capture_from_object = object_frame(&images, &json, cfg.radius, opts, &mut warnings)?;
+    if let Some(s) = &capture_from_object {
+        let object_from_capture = s.inverse();
+        for (_, camera) in &mut images {
+            camera.world_from_camera =
+                object_from_capture.apply_isometry(&camera.world_from_camera);
+        }
     }
     let t_read = start.elapsed().as_secs_f64();
     let t0 = Instant::now();
@@ -437,6 +546,7 @@ pub fn reconstruct(
     let t_refine = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
     let mut object = object_from_output(&out.articulation, cfg, cap.state_count);
+    object.capture_from_object = capture_from_object;
     let mut textured = Vec::with_capacity(parts);
     let mut mesh_profile = Vec::with_capacity(parts);
     for k in 0..parts {

@@ -14,5 +14,6 @@ pub mod preview;
 pub mod reconstruct;
 pub mod refit;
 pub mod render;
+pub mod repose;
 pub mod train;
 pub mod view;

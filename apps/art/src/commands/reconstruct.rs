@@ -32,6 +32,17 @@ pub struct Args {
     /// art_recon::RefineOptions, e.g. planes_lr=0.02); repeatable.
     #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
     pub refine_set: Vec<String>,
+    /// When to estimate the object frame from the capture (its masks' visual
+    /// hull, the cameras' up, the front they face): `auto` when the capture
+    /// is not in FORMATS.md's object frame, `always`, or `never` (such a
+    /// capture is then refused). The result is recorded in parts.json as
+    /// `capture_from_object`; the outputs stay in the object frame.
+    #[arg(long, value_enum, default_value_t = Normalise::Auto)]
+    pub normalise: Normalise,
+    /// The capture's up direction X,Y,Z (default: estimated from the
+    /// cameras); used when the frame is estimated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub up: Option<Vec<f64>>,
     /// Print the seconds per stage.
     #[arg(long)]
     pub timings: bool,
@@ -45,6 +56,24 @@ pub struct Args {
     /// Replace OUT even when it is not an art output (see `--out`).
     #[arg(long)]
     pub force: bool,
+}
+
+/// `--normalise`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Normalise {
+    Auto,
+    Always,
+    Never,
+}
+
+impl From<Normalise> for art_recon::Normalise {
+    fn from(n: Normalise) -> Self {
+        match n {
+            Normalise::Auto => art_recon::Normalise::Auto,
+            Normalise::Always => art_recon::Normalise::Always,
+            Normalise::Never => art_recon::Normalise::Never,
+        }
+    }
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -91,8 +120,24 @@ fn reconstruct(
             bar.set_message(stage.to_string());
         })
     };
-    let opts =
-        ReconOptions { parts, mesh_res: args.mesh_res, progress, refine, ..Default::default() };
+    let up = match args.up.as_deref() {
+        None => None,
+        Some([x, y, z])
+            if [x, y, z].iter().all(|v| v.is_finite()) && (x * x + y * y + z * z) > 0.0 =>
+        {
+            Some(art_core::Vec3::new(*x, *y, *z))
+        }
+        Some(v) => anyhow::bail!("--up: expected X,Y,Z, finite and not all zero, got {v:?}"),
+    };
+    let opts = ReconOptions {
+        parts,
+        mesh_res: args.mesh_res,
+        progress,
+        refine,
+        normalise: args.normalise.into(),
+        up,
+        ..Default::default()
+    };
     let rec = reconstruct(&args.capture, &w, &opts);
     bar.finish_and_clear();
     let rec = rec?;

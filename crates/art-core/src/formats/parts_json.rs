@@ -18,6 +18,8 @@ pub struct PartsFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub category: Option<String>,
     pub parts: Vec<PartEntry>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture_from_object: Option<crate::SimilarityEntry>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -46,6 +48,7 @@ pub fn to_file(obj: &ArticulatedObject) -> PartsFile {
         format: FORMAT.into(),
         radius: obj.radius,
         category: obj.category.clone(),
+        capture_from_object: obj.capture_from_object.as_ref().map(Into::into),
         parts: obj
             .parts
             .iter()
@@ -182,7 +185,16 @@ pub fn from_file(file: &PartsFile, path: &Path) -> Result<ArticulatedObject> {
             mesh: None,
         });
     }
-    Ok(ArticulatedObject { radius: file.radius, category: file.category.clone(), parts })
+    let capture_from_object = file
+        .capture_from_object
+        .map(|e| e.to_similarity().map_err(|m| Error::field(path, "capture_from_object", m)))
+        .transpose()?;
+    Ok(ArticulatedObject {
+        radius: file.radius,
+        category: file.category.clone(),
+        parts,
+        capture_from_object,
+    })
 }
 
 /// Reads `parts.json`; with `load_meshes`, each part's `mesh` (relative to the

@@ -172,8 +172,12 @@ pub fn build_object(category: Category, rng: &mut impl Rng, radius: f64) -> Obje
             Part { name: p.name, bbox, joint, values: vec![], mesh: Some(p.mesh) }
         })
         .collect();
-    let mut object =
-        ArticulatedObject { radius, category: Some(category.name().to_string()), parts };
+    let mut object = ArticulatedObject {
+        radius,
+        category: Some(category.name().to_string()),
+        parts,
+        capture_from_object: None,
+    };
     normalise_into_sphere(&mut object, radius);
     canonicalise_joints(&mut object);
     sort_parts(&mut object);
