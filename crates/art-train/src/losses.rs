@@ -47,9 +47,9 @@ pub struct LossWeights {
     /// (off) in configurations written before it existed.
     #[serde(default)]
     pub eikonal: f64,
-    /// Per-part depth term on the rays of views with a depth map (beyond
-    /// the paper; see `step::depth_loss`); 0 (off) in configurations
-    /// written before it existed.
+    /// Per-part depth term on the rays of views with a depth map (0.3;
+    /// beyond the paper, docs/experiments.md; see `step::depth_loss`); 0
+    /// (off) in configurations written before it existed.
     #[serde(default)]
     pub depth: f64,
 }
@@ -101,7 +101,7 @@ impl Default for LossWeights {
             existence: 0.1,
             limit: 1.0,
             eikonal: 0.1,
-            depth: 0.0,
+            depth: 0.3,
         }
     }
 }
