@@ -29,6 +29,10 @@ enum Command {
     /// Generate a dataset of procedural articulated objects: one sample folder
     /// per object sequence (capture + per-part images + novel views + ground truth).
     Generate(commands::generate::Args),
+    /// Turn another tool's capture into FORMATS.md's capture folder
+    /// (`art import colmap MODEL --images DIR --state-dirs -o CAPTURE`).
+    #[command(subcommand)]
+    Import(commands::import::Import),
     /// Write a contact sheet of a dataset: a row per sample with its input
     /// views in every state and the part-index image.
     Preview(commands::preview::Args),
@@ -90,6 +94,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::ExportExample(a) => export_example::run(a),
         Command::Generate(a) => generate::run(a),
         Command::Preview(a) => preview::run(a),
+        Command::Import(a) => import::run(a),
         Command::Reconstruct(a) => reconstruct::run(a),
         Command::View(a) => view::run(a),
         Command::Render(a) => render::run(a),

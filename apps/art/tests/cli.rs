@@ -213,6 +213,153 @@ fn generate_renders_urdf_assets_and_lists_the_ones_it_refuses() {
     assert!(err.contains("cannot be used with"), "{err}");
 }
 
+/// `art import colmap`: a COLMAP text model written from a test sample's
+/// cameras (one folder per state, masks beside) imports into a capture that
+/// reconstructs to the same result as the sample itself.
+#[test]
+fn a_colmap_model_of_a_sample_imports_and_reconstructs_the_same() {
+    use art_core::formats::capture::Capture;
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let data = d.join("data");
+    ok(&[
+        "generate",
+        "--category",
+        "microwave",
+        "--count",
+        "1",
+        "--split",
+        "test",
+        "--views",
+        "3",
+        "--novel",
+        "0",
+        "--res",
+        "48",
+        "-o",
+        s(&data),
+    ]);
+    let sample = data.join("microwave_2000000_s0");
+    let cap = Capture::read(&sample).expect("capture");
+    let (images, masks) = (d.join("colmap/images"), d.join("colmap/masks"));
+    let mut names = vec![];
+    for f in &cap.frames {
+        let name =
+            format!("state{}/{}", f.state, f.image.file_name().expect("name").to_string_lossy());
+        for (from, to) in [(&f.image, &images), (f.mask.as_ref().expect("mask"), &masks)] {
+            std::fs::create_dir_all(to.join(format!("state{}", f.state))).expect("mkdir");
+            std::fs::copy(from, to.join(&name)).expect("copy");
+        }
+        names.push(name);
+    }
+    let cameras: Vec<_> = cap.frames.iter().map(|f| f.camera).collect();
+    let model = d.join("colmap/sparse");
+    art_core::formats::colmap::write_colmap_model(&cameras, &names, &model).expect("model");
+    let imported = d.join("imported");
+    ok(&[
+        "import",
+        "colmap",
+        s(&model),
+        "--images",
+        s(&images),
+        "--masks",
+        s(&masks),
+        "--state-dirs",
+        "-o",
+        s(&imported),
+    ]);
+    let back = Capture::read(&imported).expect("imported capture");
+    assert_eq!(back.frames.len(), cap.frames.len());
+    assert_eq!(back.state_count, 2);
+    for (a, b) in cap.frames.iter().zip(&back.frames) {
+        assert_eq!(a.state, b.state);
+        let (pa, pb) = (
+            a.camera.world_from_camera.translation.vector,
+            b.camera.world_from_camera.translation.vector,
+        );
+        assert!((pa - pb).norm() < 1e-9, "camera centres {pa:?} vs {pb:?}");
+    }
+    for (capture, out) in [(&sample, "rec-sample"), (&imported, "rec-imported")] {
+        ok(&["reconstruct", s(capture), "--mesh-res", "24", "-o", s(&d.join(out))]);
+    }
+    let read = |out: &str| -> serde_json::Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(d.join(out).join("parts.json")).expect("parts"),
+        )
+        .expect("json")
+    };
+    let (a, b) = (read("rec-sample"), read("rec-imported"));
+    let (pa, pb) = (a["parts"].as_array().expect("parts"), b["parts"].as_array().expect("parts"));
+    assert_eq!(pa.len(), pb.len());
+    for (x, y) in pa.iter().zip(pb) {
+        assert_eq!(x["motion"], y["motion"]);
+        for key in ["center", "size"] {
+            for k in 0..3 {
+                let (u, v) = (
+                    x["bbox"][key][k].as_f64().expect("n"),
+                    y["bbox"][key][k].as_f64().expect("n"),
+                );
+                assert!((u - v).abs() < 1e-4, "{key}: {u} vs {v}");
+            }
+        }
+    }
+    // Without a state for every image, nothing is written.
+    let err =
+        fails(&["import", "colmap", s(&model), "--images", s(&images), "-o", s(&d.join("none"))]);
+    assert!(err.contains("--state-dirs"), "{err}");
+    assert!(!d.join("none").exists());
+
+    // The same cameras as nerfstudio's transforms.json (top-level OPENCV
+    // intrinsics, per-frame mask_path, no states: a CSV by file name).
+    let k = cap.frames[0].camera.intrinsics;
+    let ns_frames: Vec<_> = cap
+        .frames
+        .iter()
+        .zip(&names)
+        .map(|(f, name)| {
+            serde_json::json!({
+                "file_path": format!("images/{name}"),
+                "mask_path": format!("masks/{name}"),
+                "transform_matrix": art_core::formats::capture::matrix_from_rigid(
+                    &f.camera.world_from_camera),
+            })
+        })
+        .collect();
+    let ns = serde_json::json!({
+        "camera_model": "OPENCV", "fl_x": k.fl_x, "fl_y": k.fl_y, "cx": k.cx, "cy": k.cy,
+        "w": k.width, "h": k.height, "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
+        "frames": ns_frames,
+    });
+    let ns_json = d.join("colmap/transforms.json");
+    std::fs::write(&ns_json, serde_json::to_string(&ns).expect("json")).expect("write");
+    let csv: String = cap
+        .frames
+        .iter()
+        .zip(&names)
+        .map(|(f, name)| format!("{},{}\n", name.rsplit('/').next().expect("file"), f.state))
+        .collect();
+    std::fs::write(d.join("states.csv"), format!("image,state\n{csv}")).expect("csv");
+    let err = fails(&["import", "nerfstudio", s(&ns_json), "-o", s(&d.join("none"))]);
+    assert!(err.contains("no `state`") && err.contains("--states"), "{err}");
+    assert!(!d.join("none").exists());
+    let ns_capture = d.join("ns");
+    let states = d.join("states.csv");
+    ok(&["import", "nerfstudio", s(&ns_json), "--states", s(&states), "-o", s(&ns_capture)]);
+    let back = Capture::read(&ns_capture).expect("nerfstudio capture");
+    assert_eq!(back.frames.len(), cap.frames.len());
+    for (a, b) in cap.frames.iter().zip(&back.frames) {
+        assert_eq!(a.state, b.state);
+        let m = (a.camera.world_from_camera.to_homogeneous()
+            - b.camera.world_from_camera.to_homogeneous())
+        .abs()
+        .max();
+        assert!(m < 1e-9, "camera differs by {m}");
+        assert_eq!(a.camera.intrinsics, b.camera.intrinsics);
+        let (ia, ib) = (image::open(&a.image).expect("a"), image::open(&b.image).expect("b"));
+        assert_eq!(ia.to_rgb8(), ib.to_rgb8());
+    }
+}
+
 #[test]
 fn view_writes_one_page_and_never_replaces_a_file_it_did_not_write() {
     let dir = tempfile::tempdir().expect("tmp");

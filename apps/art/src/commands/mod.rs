@@ -8,6 +8,7 @@ pub mod demo;
 pub mod eval;
 pub mod export_example;
 pub mod generate;
+pub mod import;
 pub mod model_info;
 pub mod pose;
 pub mod preview;

@@ -3,7 +3,10 @@
 //! whatever is wrong; writers never leave partial output.
 
 pub mod capture;
+pub mod colmap;
 pub mod glb;
+pub mod import;
+pub mod nerfstudio;
 pub mod obj;
 pub mod parts_json;
 pub mod urdf;
