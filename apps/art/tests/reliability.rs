@@ -451,3 +451,48 @@ fn cameras_moved_or_scaled_out_of_the_object_frame_are_normalised_or_refused() {
     let parts = std::fs::read_to_string(d.join("rec/parts.json")).expect("parts.json");
     assert!(!parts.contains("capture_from_object"));
 }
+
+/// A capture re-cropped to 4:3 at 4× its resolution (`art repose
+/// --keep-frame --recrop`: each view scaled, centred and padded, the
+/// intrinsics following) reconstructs to the same parts as the capture
+/// itself: the crop around the mask and the resize make the network's
+/// input the same picture whatever the image's size and aspect.
+#[test]
+fn a_capture_recropped_to_4_by_3_at_4x_its_size_reconstructs_the_same() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let s = sample(d); // 32² views
+    let name = s.file_name().expect("name").to_string_lossy().to_string();
+    ok(d, &["repose", "g", "--keep-frame", "--recrop", "170x128", "-o", "wide"]);
+    let wide = d.join("wide").join(&name);
+    let img = image::open(wide.join("images/s0_v0.png")).expect("image");
+    assert_eq!((img.width(), img.height()), (170, 128));
+    let gt = std::fs::read_to_string(wide.join("gt/parts.json")).expect("gt");
+    assert!(!gt.contains("capture_from_object"), "--keep-frame keeps the frame");
+    ok(d, &["reconstruct", s.to_str().expect("utf-8"), "-o", "rec"]);
+    let run = art_in(d, &["reconstruct", wide.to_str().expect("utf-8"), "-o", "rec-wide"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(!stderr.contains("not in the object frame"), "{stderr}");
+    let read = |out: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(out).join("parts.json")).expect("p"))
+            .expect("json")
+    };
+    let (a, b) = (read("rec"), read("rec-wide"));
+    let (pa, pb) = (a["parts"].as_array().expect("parts"), b["parts"].as_array().expect("parts"));
+    assert_eq!(pa.len(), pb.len());
+    let num = |v: &serde_json::Value| v.as_f64().expect("number");
+    for (x, y) in pa.iter().zip(pb) {
+        assert_eq!(x["motion"], y["motion"]);
+        for key in ["center", "size"] {
+            for k in 0..3 {
+                let (u, v) = (num(&x["bbox"][key][k]), num(&y["bbox"][key][k]));
+                assert!((u - v).abs() < RECROP_TOLERANCE, "bbox {key}[{k}]: {u} vs {v}");
+            }
+        }
+    }
+}
+
+/// How far a box coordinate may move when the views are re-cropped
+/// (object radius 1): the resampled pixels differ a little.
+const RECROP_TOLERANCE: f64 = 0.05;

@@ -5,7 +5,10 @@
 //! `capture_from_object` (FORMATS.md), so that `art eval` scores a
 //! reconstruction of the re-posed capture in the truth's frame; the novel
 //! and supervision views stay in the object frame (they are the truth's
-//! and training's, not the capture's).
+//! and training's, not the capture's). Optionally the input views are also
+//! re-cropped to another size and aspect (each image scaled up or down to
+//! fit, centred, padded with the background; the intrinsics follow), as a
+//! phone's 4:3 photographs arrive.
 
 use crate::sample::DataError;
 use art_core::atomic::AtomicDir;
@@ -34,10 +37,13 @@ pub fn random_similarity(rng: &mut impl Rng) -> Similarity {
 
 /// Copies the sample at `sample` to `out` (atomically) with every input
 /// frame's `transform_matrix` carried by `capture_from_object`, and
-/// `gt/parts.json` recording it.
+/// `gt/parts.json` recording it (`None`: the frame is kept); with
+/// `recrop`, the input views are also re-cropped to that `(width, height)`
+/// ([`recrop_frames`]).
 pub fn repose_sample(
     sample: &Path,
-    capture_from_object: &Similarity,
+    capture_from_object: Option<&Similarity>,
+    recrop: Option<(u32, u32)>,
     out: &Path,
 ) -> Result<(), DataError> {
     let atomic = AtomicDir::create(out)?;
@@ -46,6 +52,14 @@ pub fn repose_sample(
     let text = std::fs::read_to_string(&json).map_err(|e| art_core::Error::io(&json, e))?;
     let mut doc: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| DataError::Invalid(format!("{}: {e}", json.display())))?;
+    if let Some(size) = recrop {
+        recrop_frames(&mut doc, atomic.path(), size)?;
+    }
+    let Some(capture_from_object) = capture_from_object else {
+        write_json(&doc, &json)?;
+        atomic.commit()?;
+        return Ok(());
+    };
     let frames = doc
         .get_mut("frames")
         .and_then(|f| f.as_array_mut())
@@ -72,15 +86,99 @@ pub fn repose_sample(
             .collect();
         frame["transform_matrix"] = serde_json::json!(rows);
     }
-    let text = serde_json::to_string_pretty(&doc)
-        .map_err(|e| DataError::Invalid(format!("{}: {e}", json.display())))?;
-    std::fs::write(&json, text).map_err(|e| art_core::Error::io(&json, e))?;
+    write_json(&doc, &json)?;
     let parts = atomic.path().join("gt/parts.json");
     let mut gt = art_core::formats::parts_json::read_parts_json(&parts, false)?;
     gt.capture_from_object = Some(*capture_from_object);
     art_core::formats::parts_json::write_parts_json(&gt, &parts)?;
     atomic.commit()?;
     Ok(())
+}
+
+/// Re-crops the input views of the capture `doc` (its `transforms.json`,
+/// in folder `root`, top-level intrinsics) to `width × height`: each image
+/// and mask is scaled by the largest factor that fits (Catmull-Rom for
+/// images, linear for masks), centred and padded (the background colour,
+/// mask 0); the intrinsics are scaled and shifted to match and written per
+/// frame. The frames' training extras (per-part images, depth, part index),
+/// which keep the old size, are dropped from the file.
+pub fn recrop_frames(
+    doc: &mut serde_json::Value,
+    root: &Path,
+    (width, height): (u32, u32),
+) -> Result<(), DataError> {
+    let json = root.join("transforms.json");
+    let invalid = |m: String| DataError::Invalid(format!("{}: {m}", json.display()));
+    let num = |key: &str| {
+        doc.get(key)
+            .and_then(|v| v.as_f64())
+            .ok_or_else(|| invalid(format!("no top-level `{key}` to re-crop from")))
+    };
+    let (fx, fy, cx, cy, w, h) =
+        (num("fl_x")?, num("fl_y")?, num("cx")?, num("cy")?, num("w")?, num("h")?);
+    let bg: [f64; 3] = doc
+        .get("background")
+        .and_then(|b| serde_json::from_value(b.clone()).ok())
+        .unwrap_or([1.0; 3]);
+    let scale = (width as f64 / w).min(height as f64 / h);
+    let (nw, nh) = ((w * scale).round() as u32, (h * scale).round() as u32);
+    let (sx, sy) = (nw as f64 / w, nh as f64 / h);
+    let (ox, oy) = ((width - nw) / 2, (height - nh) / 2);
+    let frames = doc
+        .get_mut("frames")
+        .and_then(|f| f.as_array_mut())
+        .ok_or_else(|| invalid("no `frames` list".into()))?;
+    for (i, frame) in frames.iter_mut().enumerate() {
+        if ["fl_x", "w"].iter().any(|k| frame.get(k).is_some()) {
+            return Err(invalid(format!("frames[{i}] has its own intrinsics; not re-cropped")));
+        }
+        for (key, mask) in [("file_path", false), ("mask_path", true)] {
+            let Some(rel) = frame.get(key).and_then(|v| v.as_str()) else { continue };
+            let path = root.join(rel);
+            let img = image::open(&path)
+                .map_err(|source| art_core::Error::Image { path: path.clone(), source })?;
+            let alpha = img.color().has_alpha();
+            let filter = if mask {
+                image::imageops::FilterType::Triangle
+            } else {
+                image::imageops::FilterType::CatmullRom
+            };
+            let scaled = image::imageops::resize(&img.to_rgba8(), nw, nh, filter);
+            let fill = if mask {
+                image::Rgba([0, 0, 0, 255])
+            } else {
+                let c = bg.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
+                image::Rgba([c[0], c[1], c[2], if alpha { 0 } else { 255 }])
+            };
+            let mut canvas = image::RgbaImage::from_pixel(width, height, fill);
+            image::imageops::overlay(&mut canvas, &scaled, ox as i64, oy as i64);
+            let out = image::DynamicImage::ImageRgba8(canvas);
+            let out = match (mask, alpha) {
+                (true, _) => image::DynamicImage::ImageLuma8(out.to_luma8()),
+                (false, false) => image::DynamicImage::ImageRgb8(out.to_rgb8()),
+                (false, true) => out,
+            };
+            out.save(&path).map_err(|source| art_core::Error::Image { path, source })?;
+        }
+        if let Some(f) = frame.as_object_mut() {
+            for key in ["part_paths", "depth_path", "partmask_path"] {
+                f.remove(key);
+            }
+            f.insert("fl_x".into(), serde_json::json!(fx * sx));
+            f.insert("fl_y".into(), serde_json::json!(fy * sy));
+            f.insert("cx".into(), serde_json::json!(cx * sx + ox as f64));
+            f.insert("cy".into(), serde_json::json!(cy * sy + oy as f64));
+            f.insert("w".into(), serde_json::json!(width));
+            f.insert("h".into(), serde_json::json!(height));
+        }
+    }
+    Ok(())
+}
+
+fn write_json(doc: &serde_json::Value, json: &Path) -> Result<(), DataError> {
+    let text = serde_json::to_string_pretty(doc)
+        .map_err(|e| DataError::Invalid(format!("{}: {e}", json.display())))?;
+    std::fs::write(json, text).map_err(|e| art_core::Error::io(json, e).into())
 }
 
 fn copy_tree(from: &Path, to: &Path) -> Result<(), DataError> {
@@ -98,10 +196,14 @@ fn copy_tree(from: &Path, to: &Path) -> Result<(), DataError> {
 }
 
 /// Re-posed copies of `samples` under `out` (same folder names), the
-/// similarities drawn in sample order from `seed`; returns them.
+/// similarities drawn in sample order from `seed` (with `keep_frame`,
+/// drawn but not applied: a re-crop alone), the input views re-cropped to
+/// `recrop` where given; returns the similarities drawn.
 pub fn repose_dataset(
     samples: &[std::path::PathBuf],
     seed: u64,
+    keep_frame: bool,
+    recrop: Option<(u32, u32)>,
     out: &Path,
 ) -> Result<Vec<Similarity>, DataError> {
     use rand::SeedableRng;
@@ -110,7 +212,7 @@ pub fn repose_dataset(
     for dir in samples {
         let s = random_similarity(&mut rng);
         let name = dir.file_name().map(std::path::PathBuf::from).unwrap_or_default();
-        repose_sample(dir, &s, &out.join(name))?;
+        repose_sample(dir, (!keep_frame).then_some(&s), recrop, &out.join(name))?;
         all.push(s);
     }
     Ok(all)

@@ -284,6 +284,14 @@ pub const MIN_OBJECT_PIXELS: f64 = 16.0;
 /// …and at least this fraction of it; less is an empty or failed mask.
 pub const MIN_OBJECT_FRACTION: f64 = 1e-4;
 
+/// Whether the object (mask > 0.5) reaches the outermost row or column of
+/// the image: then it may be cut off by the border.
+fn touches_border(mask: &[f32], width: usize, height: usize) -> bool {
+    let at = |x: usize, y: usize| mask.get(y * width + x).is_some_and(|&m| m > 0.5);
+    (0..width).any(|x| at(x, 0) || at(x, height.saturating_sub(1)))
+        || (0..height).any(|y| at(0, y) || at(width.saturating_sub(1), y))
+}
+
 /// Frames owned as `(mask, width, height, camera)` lent as
 /// [`crate::frame`] takes them.
 type OwnedFrame = (Vec<f32>, usize, usize, art_core::camera::Camera);
@@ -415,6 +423,7 @@ pub fn reconstruct(
     }
     let mut images = Vec::with_capacity(cap.frames.len());
     let mut warnings = vec![];
+    let mut cut = vec![];
     for i in 0..cap.frames.len() {
         let (mut img, camera) = cap.load_image_at_most(i, READ_MAX_SIDE)?;
         let estimated = img.mask.is_none();
@@ -475,9 +484,19 @@ pub fn reconstruct(
             )
             .into());
         }
+        if touches_border(&mask, img.width as usize, img.height as usize) {
+            cut.push(i);
+        }
         img.mask = Some(mask);
         images.push((img, camera));
         opts.progress.report("reading frames", i + 1, cap.frames.len());
+    }
+    if !cut.is_empty() {
+        warnings.push(format!(
+            "{}: the object touches the image border in frames {cut:?}: it may be cut off there, \
+             and what lies outside the image cannot be reconstructed from those views",
+            json.display()
+        ));
     }
     // A capture whose cameras are not in the object frame is normalised
     // (or, with `Normalise::Never`, refused) before the network answers it
@@ -675,5 +694,17 @@ mod tests {
         // … but never short of an observed state.
         let [_, hi] = limits([0.05, 0.1], Some(0.02));
         assert!((hi - 0.1 * tau).abs() < 1e-6, "{hi}");
+    }
+
+    #[test]
+    fn an_object_on_the_outermost_pixels_touches_the_border() {
+        let mut m = vec![0.0f32; 4 * 3];
+        m[5] = 1.0; // (1, 1): inside
+        assert!(!touches_border(&m, 4, 3));
+        m[7] = 1.0; // (3, 1): the last column
+        assert!(touches_border(&m, 4, 3));
+        let mut m = vec![0.0f32; 4 * 3];
+        m[9] = 0.9; // (1, 2): the last row
+        assert!(touches_border(&m, 4, 3));
     }
 }
