@@ -217,3 +217,63 @@ pub fn repose_dataset(
     }
     Ok(all)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use art_core::camera::{Camera, Intrinsics};
+
+    /// A re-cropped view keeps its pixels where its new camera projects
+    /// them: intrinsics scaled by the fit and shifted by the padding, the
+    /// image and mask resampled to match, the training extras dropped.
+    #[test]
+    fn recropped_views_project_where_their_pixels_went() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let root = dir.path();
+        std::fs::create_dir_all(root.join("images")).expect("mkdir");
+        let k = Intrinsics::from_fov(8, 8, 0.9);
+        let mut mask = image::GrayImage::new(8, 8);
+        for (x, y) in [(2, 2), (3, 2), (2, 3), (3, 3)] {
+            mask.put_pixel(x, y, image::Luma([255]));
+        }
+        mask.save(root.join("images/m.png")).expect("mask");
+        image::RgbImage::from_pixel(8, 8, image::Rgb([10, 20, 30]))
+            .save(root.join("images/a.png"))
+            .expect("image");
+        let mut doc = serde_json::json!({
+            "fl_x": k.fl_x, "fl_y": k.fl_y, "cx": k.cx, "cy": k.cy, "w": 8, "h": 8,
+            "background": [1.0, 1.0, 1.0],
+            "frames": [{"file_path": "images/a.png", "mask_path": "images/m.png",
+                        "depth_path": "depth/a.png", "transform_matrix": []}],
+        });
+        recrop_frames(&mut doc, root, (16, 12)).expect("recrop");
+        let f = &doc["frames"][0];
+        assert!(f.get("depth_path").is_none());
+        let num = |key: &str| f[key].as_f64().expect("number");
+        let k2 = Intrinsics {
+            fl_x: num("fl_x"),
+            fl_y: num("fl_y"),
+            cx: num("cx"),
+            cy: num("cy"),
+            width: 16,
+            height: 12,
+        };
+        // The fit is 1.5 (8 → 12 rows), the padding 2 columns each side.
+        let eye = art_core::Vec3::new(0.0, -3.0, 0.0);
+        let (c1, c2) = (
+            Camera::look_at(k, eye, art_core::Vec3::zeros()),
+            Camera::look_at(k2, eye, art_core::Vec3::zeros()),
+        );
+        let p = art_core::Vec3::new(0.3, 0.1, -0.2);
+        let ((u, v, _), (u2, v2, _)) =
+            (c1.project(&p).expect("front"), c2.project(&p).expect("front"));
+        assert!((u2 - (1.5 * u + 2.0)).abs() < 1e-9 && (v2 - 1.5 * v).abs() < 1e-9);
+        let img = image::open(root.join("images/a.png")).expect("image").to_rgb8();
+        assert_eq!(img.dimensions(), (16, 12));
+        assert_eq!(img.get_pixel(0, 5).0, [255, 255, 255], "padding is the background");
+        assert_eq!(img.get_pixel(8, 6).0, [10, 20, 30]);
+        let m = image::open(root.join("images/m.png")).expect("mask").to_luma8();
+        // Pixels [2, 4)² go to [3, 6)² scaled, then 2 columns right.
+        assert!(m.get_pixel(6, 4).0[0] > 200 && m.get_pixel(1, 1).0[0] == 0);
+    }
+}

@@ -8,7 +8,7 @@
 //! mask. The world frame stays the source's: `art reconstruct` estimates the
 //! object frame (`--normalise`).
 
-use crate::camera::{Camera, Intrinsics};
+use crate::camera::Intrinsics;
 use crate::formats::capture::{matrix_from_rigid, write_transforms, FrameEntry, TransformsFile};
 use crate::{Error, Isometry, Result};
 use std::collections::BTreeMap;
@@ -277,12 +277,11 @@ pub fn write_capture(
                 Some(rel)
             }
         };
-        let camera = Camera { intrinsics: k, world_from_camera: frame.world_from_camera };
         entries.push(FrameEntry {
             file_path: file,
             mask_path,
             state: Some(state),
-            transform_matrix: matrix_from_rigid(&camera.world_from_camera),
+            transform_matrix: matrix_from_rigid(&frame.world_from_camera),
             fl_x: Some(k.fl_x),
             fl_y: Some(k.fl_y),
             cx: Some(k.cx),
