@@ -446,6 +446,21 @@ fn cameras_moved_or_scaled_out_of_the_object_frame_are_normalised_or_refused() {
         assert!(t.iter().all(|v| (v - centre).abs() < 0.5 * scale), "{name}: centre {t:?}");
         assert!((got / scale - 1.0).abs() < 0.3, "{name}: scale {got}");
     }
+    // `--frame capture`: the outputs carried back to where the object
+    // stood (about +100), with no record and no object-frame field.
+    ok(d, &["reconstruct", "moved", "--frame", "capture", "-o", "moved-capture"]);
+    let parts: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("moved-capture/parts.json")).expect("parts.json"),
+    )
+    .expect("json");
+    assert!(parts.get("capture_from_object").is_none());
+    let centre = &parts["parts"][0]["bbox"]["center"];
+    for k in 0..3 {
+        let c = centre[k].as_f64().expect("centre");
+        assert!((c - 100.0).abs() < 1.0, "base box centre {centre}");
+    }
+    assert!(!d.join("moved-capture/field.safetensors").exists());
+    assert!(d.join("moved-capture/object.urdf").exists());
     // The capture as it was reconstructs in its own frame, with no record.
     ok(d, &["reconstruct", s.to_str().expect("utf-8"), "-o", "rec"]);
     let parts = std::fs::read_to_string(d.join("rec/parts.json")).expect("parts.json");

@@ -76,10 +76,31 @@ pub fn mesh_report(rec: &Reconstruction) -> MeshReport {
     MeshReport { format: "art-mesh-report/1", parts }
 }
 
+/// `field.safetensors`: the parts' planes and boxes with the field decoder
+/// (its config in the metadata), in the object frame.
+fn write_field(rec: &Reconstruction, weights: &Weights, dir: &Path) -> Result<(), ReconError> {
+    let field = FieldFile {
+        planes: Param::from_tensor(rec.planes.clone()),
+        center: Param::from_tensor(rec.center.clone()),
+        size: Param::from_tensor(rec.size.clone()),
+        decoder: rec.decoder.clone().unwrap_or_else(|| weights.decoder.clone()),
+    };
+    let fpath = dir.join("field.safetensors");
+    let cfg = serde_json::to_string(&field.decoder.config)
+        .map_err(|e| ReconError::Input(e.to_string()))?;
+    let mut store =
+        SafetensorsStore::from_file(&fpath).metadata(FIELD_CONFIG_KEY, cfg).overwrite(true);
+    field
+        .save_into(&mut store)
+        .map_err(|e| ReconError::Weights { path: fpath.clone(), message: e.to_string() })?;
+    Ok(())
+}
+
 /// Writes the reconstruction folder atomically: parts.json, object.urdf,
 /// meshes/ (OBJ + MTL + baked texture), object.glb (vertex colours, joint
-/// animation), field.safetensors, mesh_report.json ([`MeshReport`]),
-/// timings.json. Returns the final timings.
+/// animation), field.safetensors (not when the object was carried into the
+/// capture's frame: the field stays in the object frame), mesh_report.json
+/// ([`MeshReport`]), timings.json. Returns the final timings.
 pub fn write_reconstruction(
     rec: &Reconstruction,
     weights: &Weights,
@@ -95,20 +116,9 @@ pub fn write_reconstruction(
         .map(|p| p.mesh.clone().unwrap_or_else(|| box_mesh(&p.bbox)))
         .collect();
     write_object_files_with_meshes(&rec.object, &rec.textured, &glb, dir.path(), "reconstruction")?;
-    let field = FieldFile {
-        planes: Param::from_tensor(rec.planes.clone()),
-        center: Param::from_tensor(rec.center.clone()),
-        size: Param::from_tensor(rec.size.clone()),
-        decoder: rec.decoder.clone().unwrap_or_else(|| weights.decoder.clone()),
-    };
-    let fpath = dir.path().join("field.safetensors");
-    let cfg = serde_json::to_string(&field.decoder.config)
-        .map_err(|e| ReconError::Input(e.to_string()))?;
-    let mut store =
-        SafetensorsStore::from_file(&fpath).metadata(FIELD_CONFIG_KEY, cfg).overwrite(true);
-    field
-        .save_into(&mut store)
-        .map_err(|e| ReconError::Weights { path: fpath.clone(), message: e.to_string() })?;
+    if !rec.in_capture_frame {
+        write_field(rec, weights, dir.path())?;
+    }
     let rpath = dir.path().join("mesh_report.json");
     let text = serde_json::to_string_pretty(&mesh_report(rec))
         .map_err(|e| ReconError::Input(e.to_string()))?;

@@ -206,6 +206,28 @@ pub struct Reconstruction {
     /// The field decoder the meshes and `field.safetensors` come from when
     /// `--refine` fine-tuned it; `None`: the weights' own.
     pub decoder: Option<FieldDecoder>,
+    /// Whether the object and meshes were carried into the capture's frame
+    /// ([`Reconstruction::into_capture_frame`]); the field is not, so
+    /// `field.safetensors` is then not written.
+    pub in_capture_frame: bool,
+}
+
+impl Reconstruction {
+    /// Carries the object (boxes, joints, prismatic values and limits,
+    /// radius) and its meshes into the capture's frame through the estimated
+    /// `capture_from_object` (`art reconstruct --frame capture`), so that the
+    /// result sits where the object stood in the user's scene, in its units.
+    /// `parts.json` then records no `capture_from_object` (it is the
+    /// identity). Returns `false`, changing nothing, when the capture was in
+    /// the object frame already.
+    pub fn into_capture_frame(&mut self) -> bool {
+        let Some(s) = self.object.capture_from_object.take() else { return false };
+        self.object = self.object.mapped(&s);
+        self.object.radius *= s.scale;
+        self.textured = self.textured.iter().map(|m| m.mapped(&s)).collect();
+        self.in_capture_frame = true;
+        true
+    }
 }
 
 fn rows(t: &Tensor<2>) -> Vec<Vec<f64>> {
@@ -647,6 +669,7 @@ pub fn reconstruct(
         warnings,
         mesh_profile,
         existence,
+        in_capture_frame: false,
         refine: refine_report,
         decoder: tuned,
     })

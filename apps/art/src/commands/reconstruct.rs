@@ -32,13 +32,20 @@ pub struct Args {
     /// art_recon::RefineOptions, e.g. planes_lr=0.02); repeatable.
     #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
     pub refine_set: Vec<String>,
-    /// When to estimate the object frame from the capture (its masks' visual
-    /// hull, the cameras' up, the front they face): `auto` when the capture
-    /// is not in FORMATS.md's object frame, `always`, or `never` (such a
-    /// capture is then refused). The result is recorded in parts.json as
-    /// `capture_from_object`; the outputs stay in the object frame.
+    /// When to estimate the object frame from the capture (the centre from
+    /// its masks, the size from its widest silhouette, up from the cameras,
+    /// the front they face): `auto` when the capture is not in FORMATS.md's
+    /// object frame, `always`, or `never` (such a capture is then refused).
+    /// The result is recorded in parts.json as `capture_from_object`.
     #[arg(long, value_enum, default_value_t = Normalise::Auto)]
     pub normalise: Normalise,
+    /// The frame of the outputs: `object` (FORMATS.md's, with
+    /// `capture_from_object` recorded), or `capture` (parts.json, URDF,
+    /// meshes and GLB carried back to where the object stood in the
+    /// capture, in its units; field.safetensors, which lives in the object
+    /// frame, is then not written).
+    #[arg(long, value_enum, default_value_t = Frame::Object)]
+    pub frame: Frame,
     /// The capture's up direction X,Y,Z (default: estimated from the
     /// cameras); used when the frame is estimated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
@@ -56,6 +63,13 @@ pub struct Args {
     /// Replace OUT even when it is not an art output (see `--out`).
     #[arg(long)]
     pub force: bool,
+}
+
+/// `--frame`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Frame {
+    Object,
+    Capture,
 }
 
 /// `--normalise`.
@@ -140,9 +154,14 @@ fn reconstruct(
     };
     let rec = reconstruct(&args.capture, &w, &opts);
     bar.finish_and_clear();
-    let rec = rec?;
+    let mut rec = rec?;
     for warning in &rec.warnings {
         eprintln!("warning: {warning}");
+    }
+    if args.frame == Frame::Capture && !rec.into_capture_frame() {
+        eprintln!(
+            "note: the capture is in the object frame already; --frame capture changes nothing"
+        );
     }
     let t = write_reconstruction(&rec, &w, &args.out, started)?;
     println!("wrote {} ({} parts) in {:.2} s", args.out.display(), rec.object.parts.len(), t.total);
