@@ -55,7 +55,10 @@ Posed geometry is compared at the rest pose plus N random joint
 configurations (seeded; each value uniform within the part's limits) as point
 sets: for every art vertex the distance to the nearest simulator vertex and
 vice versa (simulators may dedupe or reorder vertices); the max must be below
---tol (default 1e-5, object units).
+--tol (default 1e-5, object units), times the object's extent where it
+reaches beyond 1 (a reconstruction written in a capture's frame, `art
+reconstruct --frame capture`, may sit at ±100 and be 10 wide: float32
+vertices are exact to a relative 6e-8 there, not an absolute one).
 
 How each tool's posed vertices are obtained:
 
@@ -288,6 +291,10 @@ class ObjectFolder:
         self.static_category = self.parts_json.get("category") == "static"
         self.fixed = [p for p in self.parts if p["index"] > 0 and p["motion"] == "static"] if self.static_category else []
         self._pose_cache: dict[tuple, dict[int, np.ndarray]] = {}
+        # the largest coordinate the object reaches (boxes, pivots), at least 1
+        reach = [abs(c) + abs(h) / 2 for p in self.parts for c, h in zip(p["bbox"]["center"], p["bbox"]["size"])]
+        reach += [abs(c) for p in self.parts for c in (p.get("pivot") or [])]
+        self.extent = max([1.0, float(self.parts_json.get("radius", 1.0))] + reach)
 
     # contract names (FORMATS.md, object.urdf): link `base` + `part_K`, joint `joint_K`
     @staticmethod
@@ -1351,19 +1358,20 @@ def main(argv=None) -> int:
                 continue
             obj.label = label = label if [f.name for f in args.object].count(label) == 1 else f"{label}#{i}"
             configs = configurations(obj, args.configs, args.seed)
+            tol = args.tol * obj.extent
             print(f"== {label} ({folder}): {len(obj.parts)} parts; configurations: " + ", ".join(config_str(c) for c in configs), flush=True)
             todo = {
                 "parts": lambda: check_parts(obj),
                 "urdf": lambda: check_urdf_contract(obj),
                 "obj": lambda: check_obj(obj),
                 "mesh-volume": lambda: check_mesh_volume(obj),
-                "glb": lambda: check_glb(obj, configs, args.tol),
+                "glb": lambda: check_glb(obj, configs, tol),
                 "gltf-validator": lambda: check_validator(obj, args.node, args.validator_modules),
-                "mujoco": lambda: check_mujoco(obj, configs, args.tol),
-                "viewer-pose": lambda: check_viewer_pose(obj, configs, args.tol, args.node, args.pose_js),
-                "pybullet": lambda: check_pybullet(obj, configs, args.tol, args.pybullet_hull_tol),
-                "yourdfpy": lambda: check_yourdfpy(obj, configs, args.tol),
-                "source": lambda: check_source(obj, configs, args.tol),
+                "mujoco": lambda: check_mujoco(obj, configs, tol),
+                "viewer-pose": lambda: check_viewer_pose(obj, configs, tol, args.node, args.pose_js),
+                "pybullet": lambda: check_pybullet(obj, configs, tol, args.pybullet_hull_tol),
+                "yourdfpy": lambda: check_yourdfpy(obj, configs, tol),
+                "source": lambda: check_source(obj, configs, tol),
             }
             no_glb = not (obj.path / "object.glb").exists()
             no_report = not (obj.path / "mesh_report.json").exists()

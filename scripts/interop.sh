@@ -177,6 +177,13 @@ done
 "$ART" reconstruct "$(ls -d "$WORK"/capture/*/ | head -n 1)" --mesh-res 32 -o "$WORK/reconstruction" >&2 \
   || die "\`art reconstruct\` failed"
 objects+=(--object "$WORK/reconstruction")
+# The same capture carried into a random frame (`art repose`), normalised and
+# written back in that frame (`--frame capture`): scaled and moved, it must
+# still load and move as declared.
+"$ART" repose "$WORK/capture" --seed 1 -o "$WORK/capture-moved" >&2 || die "\`art repose\` failed"
+"$ART" reconstruct "$(ls -d "$WORK"/capture-moved/*/ | head -n 1)" --mesh-res 32 --frame capture \
+  -o "$WORK/reconstruction-capture-frame" >&2 || die "\`art reconstruct --frame capture\` failed"
+objects+=(--object "$WORK/reconstruction-capture-frame")
 # The demo (the README's first command), at its default mesh resolution: its
 # reconstructed URDF must load in MuJoCo and PyBullet too.
 "$ART" demo --seed 0 -o "$WORK/demo" >&2 || die "\`art demo\` failed"
