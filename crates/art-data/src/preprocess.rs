@@ -81,23 +81,9 @@ impl BorderColour {
 /// backdrop's colour; on a cluttered scene few are.
 pub fn border_colour(img: &FrameImage) -> BorderColour {
     let (w, h) = (img.width as usize, img.height as usize);
-    let mut border: Vec<[f32; 3]> = Vec::with_capacity(2 * (w + h));
-    let at = |x: usize, y: usize| -> [f32; 3] {
-        let i = 3 * (y * w + x);
-        [img.rgb[i], img.rgb[i + 1], img.rgb[i + 2]]
-    };
-    for x in 0..w {
-        border.push(at(x, 0));
-        if h > 1 {
-            border.push(at(x, h - 1));
-        }
-    }
-    for y in 1..h.saturating_sub(1) {
-        border.push(at(0, y));
-        if w > 1 {
-            border.push(at(w - 1, y));
-        }
-    }
+    let border: Vec<[f32; 3]> = border_pixels(w, h)
+        .map(|i| [img.rgb[3 * i], img.rgb[3 * i + 1], img.rgb[3 * i + 2]])
+        .collect();
     if border.is_empty() {
         return BorderColour { colour: [1.0; 3], share: 0.0 };
     }
@@ -111,6 +97,22 @@ pub fn border_colour(img: &FrameImage) -> BorderColour {
         .filter(|p| (0..3).all(|k| (p[k] - colour[k]).abs() <= BACKGROUND_TOLERANCE))
         .count();
     BorderColour { colour, share: near as f64 / border.len() as f64 }
+}
+
+/// The indices (`y·w + x`) of an image's outermost rows and columns, each
+/// pixel once.
+pub fn border_pixels(w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let rows =
+        (0..w).flat_map(move |x| std::iter::once(x).chain((h > 1).then_some((h - 1) * w + x)));
+    let columns = (1..h.saturating_sub(1))
+        .flat_map(move |y| std::iter::once(y * w).chain((w > 1).then_some(y * w + w - 1)));
+    rows.chain(columns)
+}
+
+/// Whether the object (mask > 0.5) reaches an image's outermost row or
+/// column: then it may be cut off by the border.
+pub fn touches_border(mask: &[f32], width: usize, height: usize) -> bool {
+    border_pixels(width, height).any(|i| mask.get(i).is_some_and(|&m| m > 0.5))
 }
 
 /// The square crop window `(x0, y0, side)` around the mask's foreground, or
@@ -221,6 +223,25 @@ pub fn prepare_view(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_object_on_the_outermost_pixels_touches_the_border() {
+        let mut m = vec![0.0f32; 4 * 3];
+        m[5] = 1.0; // (1, 1): inside
+        assert!(!touches_border(&m, 4, 3));
+        m[7] = 1.0; // (3, 1): the last column
+        assert!(touches_border(&m, 4, 3));
+        let mut m = vec![0.0f32; 4 * 3];
+        m[9] = 0.9; // (1, 2): the last row
+        assert!(touches_border(&m, 4, 3));
+        // Each border pixel once, also for one-row and one-column images.
+        let mut b: Vec<usize> = border_pixels(4, 3).collect();
+        b.sort_unstable();
+        assert_eq!(b, [0, 1, 2, 3, 4, 7, 8, 9, 10, 11]);
+        assert_eq!(border_pixels(3, 1).count(), 3);
+        assert_eq!(border_pixels(1, 3).count(), 3);
+    }
+
     use art_core::camera::Intrinsics;
     use art_core::Vec3;
 

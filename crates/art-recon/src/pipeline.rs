@@ -10,7 +10,9 @@ use crate::ReconError;
 use art_core::formats::capture::Capture;
 use art_core::kinematics::physical_from_normalised;
 use art_core::{Aabb, ArticulatedObject, Joint, JointKind, Part, TriMesh, UnitVec3, Vec3};
-use art_data::preprocess::{border_colour, frame_mask, prepare_view, UNIFORM_BORDER_SHARE};
+use art_data::preprocess::{
+    border_colour, frame_mask, prepare_view, touches_border, UNIFORM_BORDER_SHARE,
+};
 use art_mesh::{
     bake_texture, box_mesh, colorize, extract_mesh, is_degenerate, CleanOptions,
     MarchingCubesOptions,
@@ -305,14 +307,6 @@ pub const READ_MAX_SIDE: u32 = 1024;
 pub const MIN_OBJECT_PIXELS: f64 = 16.0;
 /// …and at least this fraction of it; less is an empty or failed mask.
 pub const MIN_OBJECT_FRACTION: f64 = 1e-4;
-
-/// Whether the object (mask > 0.5) reaches the outermost row or column of
-/// the image: then it may be cut off by the border.
-fn touches_border(mask: &[f32], width: usize, height: usize) -> bool {
-    let at = |x: usize, y: usize| mask.get(y * width + x).is_some_and(|&m| m > 0.5);
-    (0..width).any(|x| at(x, 0) || at(x, height.saturating_sub(1)))
-        || (0..height).any(|y| at(0, y) || at(width.saturating_sub(1), y))
-}
 
 /// Frames owned as `(mask, width, height, camera)` lent as
 /// [`crate::frame`] takes them.
@@ -717,17 +711,5 @@ mod tests {
         // … but never short of an observed state.
         let [_, hi] = limits([0.05, 0.1], Some(0.02));
         assert!((hi - 0.1 * tau).abs() < 1e-6, "{hi}");
-    }
-
-    #[test]
-    fn an_object_on_the_outermost_pixels_touches_the_border() {
-        let mut m = vec![0.0f32; 4 * 3];
-        m[5] = 1.0; // (1, 1): inside
-        assert!(!touches_border(&m, 4, 3));
-        m[7] = 1.0; // (3, 1): the last column
-        assert!(touches_border(&m, 4, 3));
-        let mut m = vec![0.0f32; 4 * 3];
-        m[9] = 0.9; // (1, 2): the last row
-        assert!(touches_border(&m, 4, 3));
     }
 }

@@ -60,6 +60,18 @@ fn numbers(path: &Path, line: usize, fields: &[&str]) -> Result<Vec<f64>> {
         .collect()
 }
 
+/// The camera-axes change from NeRF's (x right, y up, looking down −z) to
+/// OpenCV's (x right, y down, looking down +z): a half turn about x, its
+/// own inverse.
+fn opencv_from_nerf_axes() -> Isometry {
+    Isometry::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+            Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0)),
+        )),
+    )
+}
+
 /// Reads `cameras.txt`: `CAMERA_ID MODEL WIDTH HEIGHT PARAMS…`.
 pub fn read_cameras(path: &Path) -> Result<BTreeMap<u32, ColmapCamera>> {
     let mut out = BTreeMap::new();
@@ -161,18 +173,11 @@ pub fn read_images(path: &Path) -> Result<Vec<ColmapImage>> {
             Translation3::new(v[4], v[5], v[6]),
             UnitQuaternion::from_quaternion(q),
         );
-        // OpenCV camera axes (y down, looking down +z) to NeRF's (y up, −z).
-        let flip = Isometry::from_parts(
-            Translation3::identity(),
-            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-                Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0)),
-            )),
-        );
         let camera_id = f[8].parse().map_err(|_| bad(path, *n, format!("camera id `{}`", f[8])))?;
         out.push(ColmapImage {
             name: f[9..].join(" "),
             camera_id,
-            world_from_camera: camera_from_world.inverse() * flip,
+            world_from_camera: camera_from_world.inverse() * opencv_from_nerf_axes(),
         });
         i += 2; // the 2-D points line
     }
@@ -232,12 +237,7 @@ pub fn write_colmap_model(cameras: &[Camera], names: &[String], dir: &Path) -> R
     let mut imgs = String::from(
         "# IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME\n# POINTS2D[] as (X, Y, POINT3D_ID)\n",
     );
-    let flip = Isometry::from_parts(
-        Translation3::identity(),
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-            Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0)),
-        )),
-    );
+    let flip = opencv_from_nerf_axes();
     for (k, (c, name)) in cameras.iter().zip(names).enumerate() {
         let i = &c.intrinsics;
         cams += &format!(
