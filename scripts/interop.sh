@@ -141,7 +141,7 @@ log "versions: $("$VENV/bin/python" -c 'import mujoco, pybullet, yourdfpy, trime
 # One generated ground truth per category (small renders: only gt/ matters here).
 objects=(--object "$WORK/example")
 for category in laptop dishwasher fridge drawer-cabinet bucket microwave storage oven washing-machine \
-  trash-can toilet door sliding-window static; do
+  trash-can toilet door sliding-window casement-window faucet control-box static; do
   "$ART" generate --category "$category" --count 1 --seed 0 --views 1 --novel 0 --res 16 --sup-res 16 \
     -o "$WORK/generated" >&2 || die "\`art generate --category $category\` failed"
 done

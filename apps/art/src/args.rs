@@ -158,6 +158,9 @@ pub enum Category {
     Toilet,
     Door,
     SlidingWindow,
+    CasementWindow,
+    Faucet,
+    ControlBox,
     /// Objects without joints (pre-training).
     Static,
 }
@@ -181,6 +184,9 @@ impl Category {
             Category::Toilet => vec![C::Toilet],
             Category::Door => vec![C::Door],
             Category::SlidingWindow => vec![C::SlidingWindow],
+            Category::CasementWindow => vec![C::CasementWindow],
+            Category::Faucet => vec![C::Faucet],
+            Category::ControlBox => vec![C::ControlBox],
             Category::Static => vec![C::Static],
         }
     }

@@ -16,13 +16,13 @@ use std::f64::consts::PI;
 
 /// `m` turned so that its +Z (a lathe's axis) points along −Y, then moved
 /// to `at`: a disc made by [`lathe`] then faces the front.
-fn facing_front(m: TriMesh, at: Vec3) -> TriMesh {
+pub(crate) fn facing_front(m: TriMesh, at: Vec3) -> TriMesh {
     let turn = UnitQuaternion::from_axis_angle(&Vec3::x_axis(), 0.5 * PI);
     m.transformed(&Isometry::from_parts(Translation3::from(at), turn))
 }
 
 /// A closed disc of radius `r` and thickness `t` about +Z, bottom at 0.
-fn disc(r: f64, t: f64) -> TriMesh {
+pub(crate) fn disc(r: f64, t: f64) -> TriMesh {
     lathe(&[(0.0, 0.0), (r, 0.0), (r, t), (0.0, t)], 40, Vec3::zeros())
 }
 

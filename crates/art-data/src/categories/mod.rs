@@ -4,6 +4,7 @@
 //! applies the articulation conventions and the part order rule.
 
 mod appliances;
+mod fixtures;
 mod furniture;
 mod household;
 mod small;
@@ -31,6 +32,9 @@ pub enum Category {
     Toilet,
     Door,
     SlidingWindow,
+    CasementWindow,
+    Faucet,
+    ControlBox,
     /// Static multi-part objects for pre-training (no joints).
     Static,
 }
@@ -50,8 +54,9 @@ impl Category {
     ];
 
     /// Every articulated category (`--category all`): the original seven,
-    /// then the household objects added after them.
-    pub const ARTICULATED: [Category; 13] = [
+    /// then the household objects added after them, then the fixtures and
+    /// controls.
+    pub const ARTICULATED: [Category; 16] = [
         Category::Laptop,
         Category::Dishwasher,
         Category::Fridge,
@@ -65,6 +70,9 @@ impl Category {
         Category::Toilet,
         Category::Door,
         Category::SlidingWindow,
+        Category::CasementWindow,
+        Category::Faucet,
+        Category::ControlBox,
     ];
 
     pub fn name(self) -> &'static str {
@@ -82,6 +90,9 @@ impl Category {
             Category::Toilet => "toilet",
             Category::Door => "door",
             Category::SlidingWindow => "sliding-window",
+            Category::CasementWindow => "casement-window",
+            Category::Faucet => "faucet",
+            Category::ControlBox => "control-box",
             Category::Static => "static",
         }
     }
@@ -155,6 +166,9 @@ pub fn build_object(category: Category, rng: &mut impl Rng, radius: f64) -> Obje
         Category::Toilet => household::toilet(rng),
         Category::Door => household::door_in_frame(rng),
         Category::SlidingWindow => household::sliding_window(rng),
+        Category::CasementWindow => fixtures::casement_window(rng),
+        Category::Faucet => fixtures::faucet(rng),
+        Category::ControlBox => fixtures::control_box(rng),
         Category::Static => static_parts::assembly(rng),
     };
     let parts = raw
