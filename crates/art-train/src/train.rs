@@ -9,6 +9,10 @@
 //! optimizer state, step, RNG state, config) are written atomically every N
 //! steps and at the end; `resume` continues from the last one; a non-finite
 //! loss stops the run with a clear error and leaves the last good checkpoint.
+//! A *light* checkpoint (the safetensors weights and `state.json` only, what
+//! a session commits so that a long run grows the repository by one copy of
+//! the weights, not three) resumes too: the optimizer's moments restart from
+//! zero and the learning rate ramps back up over [`REWARM_STEPS`].
 //! Every step appends a JSON line to `metrics.jsonl`.
 //!
 //! This module is the run itself; what it is made of lives beside it:
@@ -39,6 +43,13 @@ use std::path::{Path, PathBuf};
 /// preset's resolutions).
 const CACHE_BUDGET: usize = 3000;
 
+/// Steps over which the learning rate ramps back up (linearly, from
+/// 1/`REWARM_STEPS` of the schedule's value) after resuming from a light
+/// checkpoint. AdamW's bias correction makes its first updates full-sized
+/// whatever the gradients' scale, so fresh moments at a mid-schedule rate
+/// would jolt the weights: the same reason the run starts with a warm-up.
+pub const REWARM_STEPS: usize = 100;
+
 /// A training run in a folder.
 pub struct Trainer {
     pub cfg: TrainConfig,
@@ -55,6 +66,9 @@ pub struct Trainer {
     val_loaded: Option<TrainSample>,
     /// LPIPS (frozen, on the training device) when its loss weight is > 0.
     lpips: Option<art_lpips::Lpips>,
+    /// The step a light checkpoint resumed at (fresh optimizer moments):
+    /// the learning rate ramps up from there ([`REWARM_STEPS`]).
+    rewarm_from: Option<usize>,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -135,6 +149,7 @@ impl Trainer {
             val_sample: None,
             val_loaded: None,
             lpips,
+            rewarm_from: None,
         };
         if resuming {
             t.load_checkpoint(&ckpt)?;
@@ -200,7 +215,7 @@ impl Trainer {
         sync(&self.device)?;
         split.backward = clock.elapsed().as_secs_f64();
         let clock = std::time::Instant::now();
-        let lr = self.cfg.lr_at(step);
+        let lr = self.cfg.lr_at(step) * rewarm_factor(self.rewarm_from, step);
         let net =
             std::mem::replace(&mut self.net, Trainable::placeholder(&self.cfg, &self.device)?);
         self.net = self.optim.step(lr, net, grads);
@@ -312,27 +327,70 @@ impl Trainer {
     }
 
     fn load_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
-        // The weights go into the modules built by `new` (not fresh ones,
-        // and of the checkpoint's own config), so the parameter ids the
-        // optimizer record is keyed by stay the same.
-        let mut pack = BurnpackStore::from_file(dir.join("trainable.bpk")).auto_extension(false);
-        let r = self.net.load_from(&mut pack).map_err(|e| TrainError::checkpoint(dir, e))?;
-        if !r.errors.is_empty() || !r.missing.is_empty() {
-            return Err(TrainError::checkpoint(
-                dir,
-                "checkpoint tensors do not fit the run's model",
-            ));
+        let pack_path = dir.join("trainable.bpk");
+        if pack_path.is_file() {
+            // The weights go into the modules built by `new` (not fresh
+            // ones, and of the checkpoint's own config), so the parameter
+            // ids the optimizer record is keyed by stay the same.
+            let mut pack = BurnpackStore::from_file(&pack_path).auto_extension(false);
+            let r = self.net.load_from(&mut pack).map_err(|e| TrainError::checkpoint(dir, e))?;
+            if !r.errors.is_empty() || !r.missing.is_empty() {
+                return Err(TrainError::checkpoint(
+                    dir,
+                    "checkpoint tensors do not fit the run's model",
+                ));
+            }
+        } else {
+            // A light checkpoint: the exported weights.
+            art_model::checkpoint::load_module(
+                &mut self.net.model,
+                &dir.join("model.safetensors"),
+            )?;
+            art_model::checkpoint::load_module(
+                &mut self.net.decoder,
+                &dir.join("decoder.safetensors"),
+            )?;
         }
-        let record = burn::optim::OptimizerRecord::load(dir.join("optimizer.bin"))
-            .map_err(|e| TrainError::checkpoint(dir, format!("{e:?}")))?;
-        let optim = std::mem::replace(&mut self.optim, AdamWConfig::new().init());
-        self.optim = optim.load_record(record);
         let text = std::fs::read_to_string(dir.join("state.json"))
             .map_err(|e| art_core::Error::io(dir, e))?;
         let state: RunState = serde_json::from_str(&text)
             .map_err(|e| TrainError::json(&dir.join("state.json"), e))?;
+        let optim_path = dir.join("optimizer.bin");
+        // The optimizer record is keyed by the burnpack's parameter ids, so
+        // it is only meaningful beside it.
+        if optim_path.is_file() && pack_path.is_file() {
+            let record = burn::optim::OptimizerRecord::load(&optim_path)
+                .map_err(|e| TrainError::checkpoint(dir, format!("{e:?}")))?;
+            let optim = std::mem::replace(&mut self.optim, AdamWConfig::new().init());
+            self.optim = optim.load_record(record);
+        } else {
+            self.rewarm_from = Some(state.step);
+        }
         self.step = state.step;
         self.rng = state.rng;
         Ok(())
+    }
+}
+
+/// The learning-rate factor after a light resume at `from`: linear from
+/// 1/[`REWARM_STEPS`] to 1 over [`REWARM_STEPS`] steps; 1 otherwise.
+fn rewarm_factor(from: Option<usize>, step: usize) -> f64 {
+    match from {
+        Some(from) if step >= from => ((step - from + 1) as f64 / REWARM_STEPS as f64).min(1.0),
+        _ => 1.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rewarm_ramp_is_linear_and_ends_at_one() {
+        assert_eq!(rewarm_factor(None, 5), 1.0);
+        assert!((rewarm_factor(Some(1000), 1000) - 1.0 / REWARM_STEPS as f64).abs() < 1e-12);
+        assert!((rewarm_factor(Some(1000), 1049) - 0.5).abs() < 1e-12);
+        assert_eq!(rewarm_factor(Some(1000), 1000 + REWARM_STEPS - 1), 1.0);
+        assert_eq!(rewarm_factor(Some(1000), 5000), 1.0);
     }
 }

@@ -149,6 +149,26 @@ fn a_resumed_run_reaches_the_same_parameters() {
     };
     assert_eq!(read(&seeded), read(&saved), "the exported weights of step 3");
 
+    // A light checkpoint (the exported weights and state.json: what a
+    // session commits of a long run) resumes at its step with fresh
+    // optimizer moments, the learning rate ramping back up.
+    let light_run = root.path().join("light");
+    let light = light_run.join("checkpoint");
+    std::fs::create_dir_all(&light).expect("mkdir");
+    for name in
+        ["model.safetensors", "model.json", "decoder.safetensors", "decoder.json", "state.json"]
+    {
+        if saved.join(name).is_file() {
+            std::fs::copy(saved.join(name), light.join(name)).expect("copy");
+        }
+    }
+    let mut l = Trainer::new(first.clone(), &data, &light_run, true, None, dev()).expect("light");
+    assert_eq!(l.step, 3);
+    assert_eq!(read(&light), read(&saved), "the light checkpoint's weights");
+    let m = l.train_step().expect("a step after the light resume");
+    let ramp = first.lr_at(3) / art_train::train::REWARM_STEPS as f64;
+    assert!((m.lr - ramp).abs() < 1e-12, "lr {} after a light resume, want {ramp}", m.lr);
+
     // As if killed at step 5: steps 3 and 4 were logged after the checkpoint.
     let log = split_dir.join("metrics.jsonl");
     let lines = std::fs::read_to_string(&log).expect("metrics");
