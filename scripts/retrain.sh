@@ -102,8 +102,11 @@ fi
   -o "$work/articulated"
 # 4. The head refit (docs/training.md, "Head refit"), once the schedule is
 #    complete.
-done_steps=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["step"])' \
-  "$work/articulated/checkpoint/state.json")
+done_steps=0
+if [ -f "$work/articulated/checkpoint/state.json" ]; then
+  done_steps=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["step"])' \
+    "$work/articulated/checkpoint/state.json")
+fi
 if [ "$done_steps" -ge "$steps" ]; then
   "$art" refit --weights "$work/articulated/checkpoint" --data "$work/data-train" \
     --per-state --epochs 40 -o "$work/refit"

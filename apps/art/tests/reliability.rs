@@ -290,6 +290,11 @@ fn a_failed_train_leaves_no_run_and_resume_needs_a_run() {
     );
     assert!(err.contains("nope.safetensors"), "{err}");
     assert!(!d.join("run").exists(), "a failed run leaves no folder");
+    // A session's share that ends before the first step writes nothing, so
+    // the same command starts the run later.
+    let printed = ok(d, &["train", "--data", "g", "--steps", "2", "--stop-at", "0", "-o", "run"]);
+    assert!(printed.contains("no step to run"), "{printed}");
+    assert!(!d.join("run").exists(), "no folder without a checkpoint");
 }
 
 #[test]

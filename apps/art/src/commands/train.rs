@@ -67,8 +67,9 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-/// `art train`; a run that fails before its first checkpoint leaves no run
-/// folder behind (when it made the folder).
+/// `art train`; a run that writes no checkpoint (it failed before its
+/// first, or `--stop-at 0` left it no step to run) leaves no run folder
+/// behind (when it made the folder), so the same command can start it later.
 pub fn run(args: Args) -> Result<()> {
     let inputs: Vec<&std::path::Path> = [Some(&args.data), args.val.as_ref(), args.init.as_ref()]
         .into_iter()
@@ -90,7 +91,7 @@ pub fn run(args: Args) -> Result<()> {
     crate::bundled::install_lpips()?;
     let (out, created) = (args.out.clone(), !args.out.exists());
     let result = run_training(args);
-    if result.is_err() && created && !out.join("checkpoint").exists() {
+    if created && !out.join("checkpoint").exists() {
         let _ = std::fs::remove_dir_all(&out);
     }
     result
@@ -123,10 +124,14 @@ fn run_training(a: Args) -> Result<()> {
         ));
     })?;
     bar.finish();
-    println!(
-        "trained {} steps; checkpoint in {}",
-        trainer.step,
-        a.out.join("checkpoint").display()
-    );
+    if a.out.join("checkpoint").exists() {
+        println!(
+            "trained {} steps; checkpoint in {}",
+            trainer.step,
+            a.out.join("checkpoint").display()
+        );
+    } else {
+        println!("no step to run (--stop-at {}): nothing written", a.stop_at.unwrap_or(a.steps));
+    }
     Ok(())
 }
