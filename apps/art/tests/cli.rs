@@ -745,6 +745,11 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
     for png in ["hist_giou_dist.png", "bars_giou_dist.png", "bars_chamfer.png"] {
         assert!(out.join(png).is_file(), "{png}");
     }
+    // The sheet of reconstructions: the two scored samples' category (a
+    // row), each row the first input of both states and four tiles per
+    // state (prediction and truth, meshes and parts).
+    let sheet = image::open(out.join("reconstructions.png")).expect("reconstructions.png");
+    assert!(sheet.width() > 10 * 96, "{} wide", sheet.width());
     // A folder with no samples: an error, no output.
     let empty = dir.path().join("empty");
     std::fs::create_dir_all(&empty).expect("mkdir");

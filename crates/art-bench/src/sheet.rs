@@ -1,7 +1,9 @@
-//! The contact sheet of one reconstruction (`art demo`): a row of the
-//! input views of every state, then for the prediction and the ground truth
-//! a row each with, per state, the textured meshes and the parts in false
-//! colour, seen from the first input camera of that state.
+//! Contact sheets of reconstructions. One reconstruction (`art demo`): a
+//! row of the input views of every state, then for the prediction and the
+//! ground truth a row each with, per state, the textured meshes and the
+//! parts in false colour, seen from the first input camera of that state.
+//! Several (`art benchmark`'s `reconstructions.png`): the same, one row an
+//! object, with the first input view of each state only.
 
 use art_core::formats::capture::Capture;
 use art_core::{ArticulatedObject, Error};
@@ -9,7 +11,7 @@ use art_data::preview::{labelled, part_color, tile_grid, write_png};
 use art_plot::{GridLabels, RowLabels};
 use art_raster::{MeshInstance, RenderSettings, Renderer};
 use image::{Rgb, RgbImage};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn to_image(w: u32, h: u32, f: impl Fn(usize) -> [u8; 3]) -> RgbImage {
     RgbImage::from_fn(w, h, |x, y| Rgb(f((y * w + x) as usize)))
@@ -54,11 +56,7 @@ pub fn comparison_sheet(
         let frames: Vec<usize> = cap.frames_of_state(t).collect();
         for (v, &i) in frames.iter().enumerate() {
             input_captions.push(format!("state {t} · view {v}"));
-            let img = cap.load_image(i)?;
-            let im = to_image(img.width, img.height, |p| {
-                std::array::from_fn(|c| (img.rgb[3 * p + c].clamp(0.0, 1.0) * 255.0).round() as u8)
-            });
-            inputs.push(resize(&im));
+            inputs.push(resize(&input_tile(&cap, i)?));
         }
         if let Some(&first) = frames.first() {
             object_captions.push(format!("state {t} · view 0"));
@@ -97,4 +95,66 @@ pub fn write_comparison_sheet(
     out: &Path,
 ) -> Result<(), Error> {
     write_png(&comparison_sheet(sample, pred, gt, tile)?, out)
+}
+
+/// The input image of frame `i` of `cap`, as 8-bit RGB.
+fn input_tile(cap: &Capture, i: usize) -> Result<RgbImage, Error> {
+    let img = cap.load_image(i)?;
+    Ok(to_image(img.width, img.height, |p| {
+        std::array::from_fn(|c| (img.rgb[3 * p + c].clamp(0.0, 1.0) * 255.0).round() as u8)
+    }))
+}
+
+/// One object of a [`reconstructions_sheet`]: its sample folder, the
+/// prediction and the ground truth.
+#[derive(Debug, Clone)]
+pub struct SheetRow {
+    pub sample: PathBuf,
+    pub pred: ArticulatedObject,
+    pub gt: ArticulatedObject,
+}
+
+/// A row per object: the first input view of every state, then per state
+/// the prediction's meshes and parts in false colour, then the truth's,
+/// all from that state's first input camera; `tile` pixels a tile.
+pub fn reconstructions_sheet(rows: &[SheetRow], tile: u32) -> Result<RgbImage, Error> {
+    let resize = |img: &RgbImage, filter| image::imageops::resize(img, tile, tile, filter);
+    let (smooth, nearest) =
+        (image::imageops::FilterType::Triangle, image::imageops::FilterType::Nearest);
+    let mut renderer = Renderer::new();
+    let (mut grid, mut labels) = (Vec::new(), Vec::new());
+    for row in rows {
+        let cap = Capture::read(&row.sample)?;
+        let settings = RenderSettings { background: cap.background, ..Default::default() };
+        let (mut tiles, mut captions) = (Vec::new(), Vec::new());
+        let firsts: Vec<usize> =
+            (0..cap.state_count).filter_map(|t| cap.frames_of_state(t).next()).collect();
+        for (t, &i) in firsts.iter().enumerate() {
+            tiles.push(resize(&input_tile(&cap, i)?, smooth));
+            captions.push(format!("input s{t}"));
+        }
+        for (who, obj) in [("pred.", &row.pred), ("truth", &row.gt)] {
+            for (t, &i) in firsts.iter().enumerate() {
+                let cam = &cap.frames[i].camera;
+                let (rgb, parts) = object_tiles(&mut renderer, obj, t, cam, &settings);
+                tiles.push(resize(&rgb, smooth));
+                tiles.push(resize(&parts, nearest));
+                captions.push(format!("{who} s{t}"));
+                captions.push(format!("{who} parts s{t}"));
+            }
+        }
+        let name = row.sample.file_name().map_or_else(String::new, |n| n.to_string_lossy().into());
+        labels.push(RowLabels { name, tiles: captions });
+        grid.push(tiles);
+    }
+    let labels = GridLabels {
+        title: "inputs, then prediction and truth per state (meshes; parts in false colour)".into(),
+        rows: labels,
+    };
+    labelled(&tile_grid(&grid, tile), tile, &labels)
+}
+
+/// Writes [`reconstructions_sheet`] as PNG to `out`, atomically.
+pub fn write_reconstructions_sheet(rows: &[SheetRow], tile: u32, out: &Path) -> Result<(), Error> {
+    write_png(&reconstructions_sheet(rows, tile)?, out)
 }

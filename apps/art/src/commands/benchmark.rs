@@ -128,6 +128,7 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
         looks,
     };
     write_report(&records, &info, dir.path())?;
+    write_reconstructions_sheet(&records, &a.data, dir.path())?;
     let out = dir.commit()?;
     let md = std::fs::read_to_string(out.join("report.md"))?;
     println!("{md}");
@@ -174,4 +175,39 @@ fn shift_records(
     bar.finish_and_clear();
     write_metrics_jsonl(&results, &out.join("looks-metrics.jsonl"))?;
     Ok(results.into_iter().filter_map(|r| r.ok()).collect())
+}
+
+/// Objects on `reconstructions.png`.
+const SHEET_OBJECTS: usize = 8;
+
+/// `OUT/reconstructions.png`: [`SHEET_OBJECTS`] scored samples, the first
+/// of each of that many categories spread evenly over the sorted list of
+/// the categories scored, each with its inputs, the reconstruction (from
+/// `OUT/recon/`) and the truth.
+fn write_reconstructions_sheet(
+    records: &[art_bench::run::Record],
+    data: &Path,
+    out: &Path,
+) -> Result<()> {
+    use art_core::formats::parts_json::read_parts_json;
+    let mut categories: Vec<&str> = records.iter().map(|r| r.category.as_str()).collect();
+    categories.sort_unstable();
+    categories.dedup();
+    let n = categories.len().min(SHEET_OBJECTS);
+    let mut rows = vec![];
+    for i in 0..n {
+        let category = categories[i * categories.len() / n];
+        let Some(record) = records.iter().find(|r| r.category == category) else { continue };
+        let sample = data.join(&record.sample);
+        let recon = out.join("recon").join(&record.sample);
+        rows.push(art_bench::sheet::SheetRow {
+            pred: art_eval::with_box_meshes(read_parts_json(&recon.join("parts.json"), true)?),
+            gt: read_parts_json(&sample.join("gt/parts.json"), true)?,
+            sample,
+        });
+    }
+    if !rows.is_empty() {
+        art_bench::sheet::write_reconstructions_sheet(&rows, 96, &out.join("reconstructions.png"))?;
+    }
+    Ok(())
 }
