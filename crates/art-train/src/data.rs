@@ -60,6 +60,26 @@ pub struct TrainSample {
     pub background: [f32; 3],
 }
 
+impl TrainSample {
+    /// The bytes its images hold in memory (input views, per-part
+    /// supervision texels, depth and part-index maps): what the loader's
+    /// cache budget counts.
+    pub fn image_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let inputs: usize = self.views.iter().map(|v| v.rgb.len() * size_of::<f32>()).sum();
+        let supervision: usize = self
+            .supervision
+            .iter()
+            .map(|v| {
+                let texels: usize = v.parts.iter().map(Vec::len).sum();
+                let surface = v.surface.as_ref().map_or(0, Vec::len);
+                texels * size_of::<[f32; 4]>() + surface * size_of::<Option<(f32, u8)>>()
+            })
+            .sum();
+        inputs + supervision
+    }
+}
+
 impl Targets {
     /// The targets of rows `rows`, in that order: row `k` of the result is
     /// row `rows[k]` (a selection, or with a permutation a reordering).

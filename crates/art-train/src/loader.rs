@@ -1,7 +1,7 @@
 //! Data loading off the training thread: which samples a step uses is a
 //! pure function of (seed, step), so a loader thread can read and decode
 //! the next step's samples (PNG decoding, mask crop, resize) while the
-//! current step runs. Samples stay cached in memory up to a budget.
+//! current step runs. Samples stay cached in memory up to a budget in bytes.
 
 use crate::data::{load_sample, TrainSample};
 use art_core::Error;
@@ -38,15 +38,17 @@ pub struct Prefetcher {
 }
 
 impl Prefetcher {
-    /// Starts the loader over `samples`; at most `cache_budget` decoded
-    /// samples are kept in memory (later ones are read again each time).
-    pub fn new(samples: Vec<PathBuf>, model: ModelConfig, cache_budget: usize) -> Self {
+    /// Starts the loader over `samples`; decoded samples are kept in memory
+    /// while their images ([`TrainSample::image_bytes`]) total at most
+    /// `cache_bytes` (later ones are read again each time).
+    pub fn new(samples: Vec<PathBuf>, model: ModelConfig, cache_bytes: usize) -> Self {
         let (req_tx, req_rx) = channel::<(usize, Vec<usize>)>();
         let (rep_tx, rep_rx) = channel::<Reply>();
         let worker = std::thread::Builder::new()
             .name("art-train-loader".into())
             .spawn(move || {
                 let mut cache: HashMap<usize, Arc<TrainSample>> = HashMap::new();
+                let mut cached_bytes = 0usize;
                 for (step, picks) in req_rx {
                     let loaded: Result<Vec<_>, Error> = picks
                         .iter()
@@ -55,7 +57,9 @@ impl Prefetcher {
                                 return Ok(s.clone());
                             }
                             let s = Arc::new(load_sample(&samples[i], &model)?);
-                            if cache.len() < cache_budget {
+                            let bytes = s.image_bytes();
+                            if cached_bytes + bytes <= cache_bytes {
+                                cached_bytes += bytes;
                                 cache.insert(i, s.clone());
                             }
                             Ok(s)

@@ -39,9 +39,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Decoded samples kept in memory by the loader (≈ 2 MB each at the tiny
-/// preset's resolutions).
-const CACHE_BUDGET: usize = 3000;
+/// The bytes of decoded sample images the loader keeps in memory: 6 GiB,
+/// about 1,000 samples with 8 extra supervision views per state at 64² (a
+/// count of samples, 3,000 until session 22, grew to 18 GB once samples
+/// had supervision views; this machine has 24 GB and CI runs beside
+/// training).
+const CACHE_BYTES: usize = 6 << 30;
 
 /// Steps over which the learning rate ramps back up (linearly, from
 /// 1/`REWARM_STEPS` of the schedule's value) after resuming from a light
@@ -129,7 +132,7 @@ impl Trainer {
         // Seeded, under the process-wide initialisation lock.
         let net = Trainable::init(&cfg, &device)?;
         let optim = adamw(cfg.weight_decay, cfg.clip_norm);
-        let loader = Prefetcher::new(samples.clone(), cfg.model.clone(), CACHE_BUDGET);
+        let loader = Prefetcher::new(samples.clone(), cfg.model.clone(), CACHE_BYTES);
         let lpips = if cfg.weights.lpips > 0.0 {
             let path = art_lpips::Lpips::default_weights_path();
             Some(art_lpips::Lpips::load(&path, &device)?)
