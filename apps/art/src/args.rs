@@ -140,54 +140,33 @@ impl From<Looks> for art_data::looks::LooksMode {
 }
 
 /// `--category`: one category, or (for `art generate`) `all` the
-/// articulated ones.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Category {
-    /// Every articulated category.
-    All,
-    Laptop,
-    Dishwasher,
-    Fridge,
-    DrawerCabinet,
-    Bucket,
-    Microwave,
-    Storage,
-    Oven,
-    WashingMachine,
-    TrashCan,
-    Toilet,
-    Door,
-    SlidingWindow,
-    CasementWindow,
-    Faucet,
-    ControlBox,
-    /// Objects without joints (pre-training).
-    Static,
-}
+/// articulated ones; what [`category_parser`] reads.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Category(Vec<art_data::Category>);
 
 impl Category {
     /// The categories it names.
-    pub fn categories(self) -> Vec<art_data::Category> {
-        use art_data::Category as C;
-        match self {
-            Category::All => C::ARTICULATED.to_vec(),
-            Category::Laptop => vec![C::Laptop],
-            Category::Dishwasher => vec![C::Dishwasher],
-            Category::Fridge => vec![C::Fridge],
-            Category::DrawerCabinet => vec![C::DrawerCabinet],
-            Category::Bucket => vec![C::Bucket],
-            Category::Microwave => vec![C::Microwave],
-            Category::Storage => vec![C::Storage],
-            Category::Oven => vec![C::Oven],
-            Category::WashingMachine => vec![C::WashingMachine],
-            Category::TrashCan => vec![C::TrashCan],
-            Category::Toilet => vec![C::Toilet],
-            Category::Door => vec![C::Door],
-            Category::SlidingWindow => vec![C::SlidingWindow],
-            Category::CasementWindow => vec![C::CasementWindow],
-            Category::Faucet => vec![C::Faucet],
-            Category::ControlBox => vec![C::ControlBox],
-            Category::Static => vec![C::Static],
-        }
+    pub fn categories(&self) -> Vec<art_data::Category> {
+        self.0.clone()
     }
+}
+
+/// The parser of `--category`: its values are the generator's own category
+/// names ([`art_data::Category::name`]), so a new category needs no change
+/// here, and `all`.
+pub fn category_parser() -> impl clap::builder::TypedValueParser<Value = Category> {
+    use art_data::Category as C;
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    let values = std::iter::once(PossibleValue::new("all").help("Every articulated category"))
+        .chain(C::ARTICULATED.iter().map(|c| PossibleValue::new(c.name())))
+        .chain(
+            [PossibleValue::new(C::Static.name()).help("Objects without joints (pre-training)")],
+        );
+    PossibleValuesParser::new(values).map(|name: String| {
+        if name == "all" {
+            Category(C::ARTICULATED.to_vec())
+        } else {
+            Category(C::from_name(&name).into_iter().collect())
+        }
+    })
 }

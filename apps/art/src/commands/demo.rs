@@ -23,7 +23,7 @@ pub struct Args {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Category instead of the seed's pick (an articulated one).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = crate::args::category_parser())]
     pub category: Option<crate::args::Category>,
     /// Weights folder. Default: the bundled weights.
     #[arg(long)]
@@ -81,7 +81,13 @@ fn demo(a: Args, weights_dir: &Path) -> Result<()> {
     let category = match &a.category {
         Some(c) => match c.categories()[..] {
             [one] if one != Category::Static => one,
-            _ => anyhow::bail!("--category: the demo needs one articulated category, not `{c:?}`"),
+            ref many => {
+                let names: Vec<&str> = many.iter().map(|c| c.name()).collect();
+                anyhow::bail!(
+                    "--category: the demo needs one articulated category, not `{}`",
+                    names.join(",")
+                )
+            }
         },
         None => Category::ORIGINAL[(seed % Category::ORIGINAL.len() as u64) as usize],
     };

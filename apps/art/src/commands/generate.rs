@@ -10,7 +10,12 @@ use std::path::PathBuf;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Categories, comma-separated, or `all` (every articulated category).
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
+    #[arg(
+        long,
+        value_parser = crate::args::category_parser(),
+        value_delimiter = ',',
+        default_value = "all"
+    )]
     pub category: Vec<crate::args::Category>,
     /// Objects per category.
     #[arg(long, default_value_t = 10, value_parser = crate::args::at_least_one::<u64>())]
