@@ -85,6 +85,10 @@ impl std::fmt::Debug for Trainer {
 struct RunState {
     step: usize,
     rng: ChaCha8Rng,
+    /// Where a light resume's learning-rate ramp started, so that a run
+    /// resumed again (from a full checkpoint) inside the ramp keeps it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rewarm_from: Option<usize>,
 }
 
 impl Trainer {
@@ -322,8 +326,12 @@ impl Trainer {
             .to_record()
             .save(p.join("optimizer.bin"))
             .map_err(|e| TrainError::checkpoint(p, format!("{e:?}")))?;
-        let state = serde_json::to_string(&RunState { step: self.step, rng: self.rng.clone() })
-            .map_err(|e| TrainError::json(&p.join("state.json"), e))?;
+        let state = serde_json::to_string(&RunState {
+            step: self.step,
+            rng: self.rng.clone(),
+            rewarm_from: self.rewarm_from,
+        })
+        .map_err(|e| TrainError::json(&p.join("state.json"), e))?;
         std::fs::write(p.join("state.json"), state).map_err(|e| art_core::Error::io(p, e))?;
         dir.commit()?;
         Ok(())
@@ -366,6 +374,7 @@ impl Trainer {
                 .map_err(|e| TrainError::checkpoint(dir, format!("{e:?}")))?;
             let optim = std::mem::replace(&mut self.optim, AdamWConfig::new().init());
             self.optim = optim.load_record(record);
+            self.rewarm_from = state.rewarm_from;
         } else {
             self.rewarm_from = Some(state.step);
         }

@@ -168,6 +168,14 @@ fn a_resumed_run_reaches_the_same_parameters() {
     let m = l.train_step().expect("a step after the light resume");
     let ramp = first.lr_at(3) / art_train::train::REWARM_STEPS as f64;
     assert!((m.lr - ramp).abs() < 1e-12, "lr {} after a light resume, want {ramp}", m.lr);
+    // Resumed again inside the ramp (now from a full checkpoint), it keeps
+    // the ramp.
+    l.save_checkpoint().expect("checkpoint at step 4");
+    drop(l);
+    let mut l = Trainer::new(first.clone(), &data, &light_run, true, None, dev()).expect("again");
+    let m = l.train_step().expect("a step after resuming inside the ramp");
+    let ramp = first.lr_at(4) * 2.0 / art_train::train::REWARM_STEPS as f64;
+    assert!((m.lr - ramp).abs() < 1e-12, "lr {} inside the ramp, want {ramp}", m.lr);
 
     // As if killed at step 5: steps 3 and 4 were logged after the checkpoint.
     let log = split_dir.join("metrics.jsonl");
