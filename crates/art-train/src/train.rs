@@ -31,10 +31,11 @@ use crate::data::{sample_dirs, TrainSample};
 use crate::loader::{picks_for_step, Prefetcher};
 use crate::metrics::{accumulate, scale, truncate_metrics, JsonlLog};
 use crate::step::{object_losses, sync};
-use burn::optim::{AdamWConfig, GradientsParams};
+use burn::module::Module;
+use burn::optim::{AdamWConfig, GradientsAccumulator, GradientsParams};
 use burn::store::{BurnpackStore, ModuleSnapshot, SafetensorsStore};
-use burn::tensor::{Device, Tensor};
-use rand::SeedableRng;
+use burn::tensor::Device;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -60,6 +61,9 @@ pub struct Trainer {
     pub net: Trainable,
     optim: burn::optim::ModuleOptimizer,
     pub step: usize,
+    /// Threads a step's samples are spread over (default: the cores); the
+    /// step's result does not depend on it.
+    pub workers: usize,
     rng: ChaCha8Rng,
     samples: Vec<PathBuf>,
     device: Device,
@@ -150,6 +154,7 @@ impl Trainer {
             net,
             optim,
             step: 0,
+            workers: cores(),
             samples,
             device,
             loader,
@@ -189,38 +194,56 @@ impl Trainer {
         let clock = std::time::Instant::now();
         let samples = self.loader.fetch(step, &picks, next)?;
         let mut split = StepSplit { data: clock.elapsed().as_secs_f64(), ..Default::default() };
-        let mut total: Option<Tensor<1>> = None;
+        // Each sample draws from its own stream, seeded from the run's in
+        // sample order, so that what a sample sees does not depend on which
+        // worker runs it.
+        let seeds: Vec<u64> = samples.iter().map(|_| self.rng.random()).collect();
+        let b = samples.len().max(1) as f64;
+        let workers = self.workers.min(samples.len()).max(1);
+        let clock = std::time::Instant::now();
+        let results = sample_gradients(
+            &self.net,
+            self.lpips.as_ref(),
+            &samples,
+            &seeds,
+            workers,
+            (&self.cfg, step, b),
+            &self.device,
+        )?;
+        let wall = clock.elapsed().as_secs_f64();
+        // Summed in sample order: the same gradients whatever the workers.
         let mut sum = StepMetrics::default();
-        for sample in &samples {
-            let (loss, m) = object_losses(
-                &self.net,
-                self.lpips.as_ref(),
-                sample,
-                &self.cfg,
-                step,
-                &mut self.rng,
-                &self.device,
-            )?;
-            total = Some(match total {
-                None => loss,
-                Some(t) => t + loss,
-            });
-            accumulate(&mut sum, &m);
-            split.transformer += m.split.transformer;
-            split.render += m.split.render;
-            split.losses += m.split.losses;
+        let (mut value, mut compute) = (0.0f32, 0.0f64);
+        let mut grads = GradientsAccumulator::<Trainable>::new();
+        for r in results {
+            value += r.value;
+            accumulate(&mut sum, &r.metrics);
+            split.transformer += r.metrics.split.transformer;
+            split.render += r.metrics.split.render;
+            split.losses += r.metrics.split.losses;
+            split.backward += r.backward;
+            compute += r.metrics.split.transformer
+                + r.metrics.split.render
+                + r.metrics.split.losses
+                + r.backward;
+            grads.accumulate(&self.net, r.grads);
         }
-        let b = samples.len().max(1) as f32;
-        let total = total.ok_or_else(|| TrainError::Invalid("empty batch".into()))? / b as f64;
-        let value = total.clone().into_scalar::<f32>();
         if !value.is_finite() {
             return Err(TrainError::NonFinite { step, value });
         }
-        let clock = std::time::Instant::now();
-        let grads = total.backward();
-        let grads = GradientsParams::from_grads(grads, &self.net);
+        let grads = grads.grads();
         sync(&self.device)?;
-        split.backward = clock.elapsed().as_secs_f64();
+        // The parts of the split are per-sample times summed over the
+        // samples; with several workers they add up to more than the wall
+        // time, so they are scaled to it.
+        if compute > 0.0 && workers > 1 {
+            let k = wall / compute;
+            split.transformer *= k;
+            split.render *= k;
+            split.losses *= k;
+            split.backward *= k;
+        }
+        let b = b as f32;
         let clock = std::time::Instant::now();
         let lr = self.cfg.lr_at(step) * rewarm_factor(self.rewarm_from, step);
         let net =
@@ -391,6 +414,87 @@ fn rewarm_factor(from: Option<usize>, step: usize) -> f64 {
         Some(from) if step >= from => ((step - from + 1) as f64 / REWARM_STEPS as f64).min(1.0),
         _ => 1.0,
     }
+}
+
+/// What one sample contributes to a step: its share of the loss (already
+/// divided by the batch size), the gradients of that share, its metrics and
+/// the time of its backward pass.
+struct SampleGradients {
+    value: f32,
+    grads: GradientsParams,
+    metrics: StepMetrics,
+    backward: f64,
+}
+
+/// The cores of this machine: the default of [`Trainer::workers`].
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The losses and gradients of every sample of a step, in sample order,
+/// computed by `workers` threads (data parallelism: the flex backend runs
+/// one sample's small kernels on one core, so a batch spreads over the
+/// cores by samples). Each worker trains a fork of `net` (the same
+/// parameters and ids on a separate autodiff graph, so the workers' graphs
+/// never merge into one locked graph) and runs one backward pass per
+/// sample.
+fn sample_gradients(
+    net: &Trainable,
+    lpips: Option<&art_lpips::Lpips>,
+    samples: &[std::sync::Arc<TrainSample>],
+    seeds: &[u64],
+    workers: usize,
+    (cfg, step, batch): (&TrainConfig, usize, f64),
+    device: &Device,
+) -> Result<Vec<SampleGradients>, TrainError> {
+    let one = |net: &Trainable,
+               lpips: Option<&art_lpips::Lpips>,
+               i: usize|
+     -> Result<SampleGradients, TrainError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seeds[i]);
+        let (loss, metrics) = object_losses(net, lpips, &samples[i], cfg, step, &mut rng, device)?;
+        let loss = loss / batch;
+        let value = loss.clone().into_scalar::<f32>();
+        let clock = std::time::Instant::now();
+        let grads = GradientsParams::from_grads(loss.backward(), net);
+        sync(device)?;
+        Ok(SampleGradients { value, grads, metrics, backward: clock.elapsed().as_secs_f64() })
+    };
+    if workers <= 1 {
+        return (0..samples.len()).map(|i| one(net, lpips, i)).collect();
+    }
+    let mut slots: Vec<Option<Result<SampleGradients, TrainError>>> =
+        (0..samples.len()).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|w| {
+                let net = net.clone().fork(device);
+                let lpips = lpips.cloned();
+                let one = &one;
+                scope.spawn(move || {
+                    (w..samples.len())
+                        .step_by(workers)
+                        .map(|i| (i, one(&net, lpips.as_ref(), i)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for h in handles {
+            match h.join() {
+                Ok(done) => {
+                    for (i, r) in done {
+                        slots[i] = Some(r);
+                    }
+                }
+                Err(_) => return Err(TrainError::Invalid("a training worker panicked".into())),
+            }
+        }
+        Ok(())
+    })?;
+    slots
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(TrainError::Invalid("a sample was not run".into()))))
+        .collect()
 }
 
 #[cfg(test)]

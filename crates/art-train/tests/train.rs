@@ -1,6 +1,7 @@
 //! Training behaviour: an overfit run on one object learns (and does not
 //! when the renderer's gradients are cut), and a resumed run reaches the
-//! same parameters as one run straight through.
+//! same parameters as one run straight through, and a batch spread over
+//! several workers gives the parameters of one worker.
 
 use art_data::dataset::{generate, DatasetSpec, Split};
 use art_data::sample::SampleSettings;
@@ -247,4 +248,25 @@ fn extra_supervision_views_are_fitted_but_not_inputs() {
         let state = if i < 4 { i / 2 } else { (i - 4) / 3 };
         assert_eq!(v.state, state, "view {i}");
     }
+}
+
+#[test]
+fn a_batch_on_two_workers_reaches_the_parameters_of_one() {
+    let root = tempfile::tempdir().expect("tmp");
+    let data = root.path().join("data");
+    one_object(&data, Category::Laptop);
+    let mut cfg = config(2);
+    cfg.batch = 3;
+    let run = |workers: usize| {
+        let dir = root.path().join(format!("workers-{workers}"));
+        let mut t = Trainer::new(cfg.clone(), &data, &dir, false, None, Device::flex().autodiff())
+            .expect("trainer");
+        t.workers = workers;
+        let mut losses = vec![];
+        t.run(&mut |m| losses.push(m.loss)).expect("run");
+        (losses, parameters(&t))
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.0, two.0, "the losses of each step");
+    assert!(one.1 == two.1, "the parameters after two steps differ");
 }
