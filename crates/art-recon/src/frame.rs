@@ -20,7 +20,7 @@
 
 use art_core::camera::Camera;
 use art_core::nalgebra;
-use art_core::{Similarity, Vec3};
+use art_core::{Ray, Similarity, Vec3};
 
 /// The sphere whose image must hold most of each mask, as a multiple of `r`.
 pub const SPHERE_MARGIN: f64 = 1.5;
@@ -154,6 +154,9 @@ pub struct EstimatedFrame {
     /// How "up" was found: `"given"`, `"cameras"` (the direction every
     /// camera's image x-axis is perpendicular to) or `"mean camera up"`.
     pub up_from: &'static str,
+    /// How the centre was found: `"cameras' optical axes"` (the point they
+    /// pass nearest, where every mask holds it) or `"masks' centroids"`.
+    pub centre_from: &'static str,
 }
 
 /// The mask value at the pixel nearest to `(px, py)`, `None` outside.
@@ -195,15 +198,32 @@ fn carve(
     kept
 }
 
+/// The point nearest (least squares) to the lines along `rays`; `None`
+/// where they are all parallel.
+fn nearest_to_rays(rays: &[Ray]) -> Option<Vec3> {
+    let (mut a, mut b) = (nalgebra::Matrix3::<f64>::zeros(), Vec3::zeros());
+    for ray in rays {
+        let p = nalgebra::Matrix3::identity() - ray.direction * ray.direction.transpose();
+        a += p;
+        b += p * ray.origin;
+    }
+    a.try_inverse().map(|inv| inv * b).filter(|c| c.iter().all(|v| v.is_finite()))
+}
+
 /// Estimates the object frame of a capture that is not in it (automatic
 /// normalisation): frames `(mask, width, height, camera)` of every state.
-/// It is approximate; on 39 generated test samples (4 views × 2 states) the
-/// centre was off by 0.14 r on average (0.45 at worst, a laptop whose lid
-/// opens upwards), the radius within 0.82–1.17 r, the front off by 7.5° on
-/// average (34° at worst).
+/// It is approximate; on 48 re-posed generated test samples (3 of each of
+/// the 16 categories, 4 views × 2 states) the centre was off by 0.016 r on
+/// average (0.35 at worst; 0.043 with random looks, whose cameras aim up to
+/// 0.1 off the centre; 0.14 from the centroids alone), the radius within
+/// 0.85–1.21 r, the rotation about up 8.9° on average (34° at worst;
+/// docs/experiments.md, "Estimating a capture's object frame").
 ///
-/// - **Centre**: the point nearest (least squares) to the rays through the
-///   masks' centroids.
+/// - **Centre**: the point the cameras' optical axes pass nearest (least
+///   squares), where every mask holds it: a capture made around an object
+///   keeps it in view (nerfstudio centres object captures on this "focus"
+///   too). Else the point nearest to the rays through the masks'
+///   centroids.
 /// - **Size**: the widest silhouette over the views (the largest angle from
 ///   the centre's ray to a mask pixel's, at the camera's distance), over
 ///   [`SILHOUETTE_OVER_RADIUS`]. (The visual hull, below, is too large for
@@ -227,8 +247,10 @@ pub fn estimate_object_frame(
     if frames.len() < 2 {
         return Err("at least two views are needed to estimate the object frame".into());
     }
-    // The point nearest to the rays through the masks' centroids.
-    let (mut a, mut b) = (nalgebra::Matrix3::<f64>::zeros(), Vec3::zeros());
+    // The centre: where the cameras' optical axes meet, if that point lies
+    // inside every mask; else the point nearest to the rays through the
+    // masks' centroids.
+    let mut centroid_rays = Vec::with_capacity(frames.len());
     for &(mask, w, h, cam) in frames {
         let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
         for (i, &m) in mask.iter().enumerate().take(w * h) {
@@ -241,15 +263,27 @@ pub fn estimate_object_frame(
         if n == 0.0 {
             return Err("a frame's mask is empty".into());
         }
-        let ray = cam.ray_through(sx / n, sy / n);
-        let p = nalgebra::Matrix3::identity() - ray.direction * ray.direction.transpose();
-        a += p;
-        b += p * ray.origin;
+        centroid_rays.push(cam.ray_through(sx / n, sy / n));
     }
-    let centre0 =
-        a.try_inverse().map(|inv| inv * b).filter(|c| c.iter().all(|v| v.is_finite())).ok_or(
-            "the cameras' rays through the masks do not cross: the views do not share an object",
-        )?;
+    let axes: Vec<Ray> =
+        frames.iter().map(|f| f.3.ray_through(f.3.intrinsics.cx, f.3.intrinsics.cy)).collect();
+    let focus = nearest_to_rays(&axes).filter(|p| {
+        frames.iter().all(|&(mask, w, h, cam)| {
+            cam.project(p)
+                .and_then(|(px, py, _)| mask_at(mask, w, h, px, py))
+                .is_some_and(|m| m > 0.5)
+        })
+    });
+    let (centre0, centre_from) = match focus {
+        Some(p) => (p, "cameras' optical axes"),
+        None => (
+            nearest_to_rays(&centroid_rays).ok_or(
+                "the cameras' rays through the masks do not cross: the views do not share an \
+                 object",
+            )?,
+            "masks' centroids",
+        ),
+    };
     let nearest =
         frames.iter().map(|f| (f.3.origin() - centre0).norm()).fold(f64::INFINITY, f64::min);
     let first = carve(frames, centre0, 0.75 * nearest, HULL_CELLS);
@@ -287,6 +321,25 @@ pub fn estimate_object_frame(
             }
         }
     };
+    // The size: the largest angle between the ray to the centre and a mask
+    // pixel's ray, as a distance at the camera's range.
+    let silhouette = frames
+        .iter()
+        .map(|&(mask, w, h, cam)| {
+            let to = (centre0 - cam.origin()).normalize();
+            let mut widest: f64 = 0.0;
+            for (i, &m) in mask.iter().enumerate().take(w * h) {
+                if m > 0.5 {
+                    let d = cam.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5).direction;
+                    widest = widest.max(d.dot(&to).clamp(-1.0, 1.0).acos());
+                }
+            }
+            (centre0 - cam.origin()).norm() * widest.min(std::f64::consts::FRAC_PI_2).sin()
+        })
+        .fold(0.0, f64::max);
+    if silhouette <= 0.0 {
+        return Err("the masks have no extent".into());
+    }
     // A horizontal basis, and the footprint's best yaw.
     let e1 = {
         let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
@@ -337,25 +390,6 @@ pub fn estimate_object_frame(
     let x = y.cross(&z);
     let rotation =
         nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
-    // The size: the largest angle between the ray to the centre and a mask
-    // pixel's ray, as a distance at the camera's range.
-    let silhouette = frames
-        .iter()
-        .map(|&(mask, w, h, cam)| {
-            let to = (centre0 - cam.origin()).normalize();
-            let mut widest: f64 = 0.0;
-            for (i, &m) in mask.iter().enumerate().take(w * h) {
-                if m > 0.5 {
-                    let d = cam.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5).direction;
-                    widest = widest.max(d.dot(&to).clamp(-1.0, 1.0).acos());
-                }
-            }
-            (centre0 - cam.origin()).norm() * widest.min(std::f64::consts::FRAC_PI_2).sin()
-        })
-        .fold(0.0, f64::max);
-    if silhouette <= 0.0 {
-        return Err("the masks have no extent".into());
-    }
     Ok(EstimatedFrame {
         capture_from_object: Similarity {
             rotation,
@@ -364,6 +398,7 @@ pub fn estimate_object_frame(
         },
         hull_voxels: hull.len(),
         up_from,
+        centre_from,
     })
 }
 
@@ -475,5 +510,34 @@ mod tests {
         assert!((s2.translation - want.translation).norm() < 1e-6 * 9.0, "centre");
         assert!((s2.scale - want.scale).abs() < 1e-6 * 9.0, "scale");
         assert!((s2.rotation * Vec3::z() - want.rotation * Vec3::z()).norm() < 1e-6, "up");
+    }
+
+    /// Cameras that look at the object give its centre where their optical
+    /// axes meet (here an off-centre point of a ball, which its centroid
+    /// rays would miss); cameras whose axes meet outside the masks fall back
+    /// to the masks' centroids.
+    #[test]
+    fn the_centre_is_where_the_optical_axes_meet_when_every_mask_holds_it() {
+        let (ball, aim) = (Vec3::new(0.5, -0.3, 0.2), Vec3::new(0.8, -0.3, 0.4));
+        let k = Intrinsics::from_fov(64, 64, 1.2);
+        let eyes = [(0.3, -3.0, 1.0), (-2.0, -2.2, 0.8), (2.5, -1.5, 1.4)];
+        let estimate = |target: Vec3| {
+            let cams: Vec<Camera> = eyes
+                .iter()
+                .map(|&(x, y, z)| Camera::look_at(k, Vec3::new(x, y, z) + ball, target))
+                .collect();
+            let masks: Vec<Vec<f32>> = cams.iter().map(|c| ball_mask(c, ball, 0.6)).collect();
+            let frames: Vec<(&[f32], usize, usize, &Camera)> =
+                masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 64, 64, c)).collect();
+            estimate_object_frame(&frames, 1.0, None).expect("estimate")
+        };
+        let est = estimate(aim);
+        assert_eq!(est.centre_from, "cameras' optical axes");
+        let t = est.capture_from_object.translation;
+        assert!((t - aim).norm() < 1e-6, "centre {t:?}, the cameras aim at {aim:?}");
+        let est = estimate(ball + Vec3::new(0.0, 0.0, 0.9));
+        assert_eq!(est.centre_from, "masks' centroids");
+        let t = est.capture_from_object.translation;
+        assert!((t - ball).norm() < 0.05, "centre {t:?}, the ball at {ball:?}");
     }
 }

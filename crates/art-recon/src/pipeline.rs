@@ -384,13 +384,14 @@ fn object_frame(
     let up = s.rotation * art_core::Vec3::z();
     warnings.push(format!(
         "the capture is not in the object frame ({}); estimated it from the masks' visual hull \
-         ({} voxels): centre ({:.3}, {:.3}, {:.3}), radius {:.3}, up ({:.2}, {:.2}, {:.2}) from the \
-         {}; parts.json records it as capture_from_object",
+         ({} voxels): centre ({:.3}, {:.3}, {:.3}) from the {}, radius {:.3}, up ({:.2}, {:.2}, \
+         {:.2}) from the {}; parts.json records it as capture_from_object",
         why.split(';').next().unwrap_or(&why),
         estimated.hull_voxels,
         s.translation.x,
         s.translation.y,
         s.translation.z,
+        estimated.centre_from,
         s.scale * radius,
         up.x,
         up.y,
