@@ -167,6 +167,14 @@ fn mask_at(mask: &[f32], w: usize, h: usize, px: f64, py: f64) -> Option<f32> {
     Some(mask[py as usize * w + px as usize])
 }
 
+/// Whether the world point `p` projects into every frame's mask (not
+/// outside the image, not behind the camera).
+fn inside_every_mask(frames: &[(&[f32], usize, usize, &Camera)], p: &Vec3) -> bool {
+    frames.iter().all(|&(mask, w, h, cam)| {
+        cam.project(p).and_then(|(px, py, _)| mask_at(mask, w, h, px, py)).is_some_and(|m| m > 0.5)
+    })
+}
+
 /// The voxel centres of the cube `centre ± half` (`cells`³) that every
 /// frame's mask keeps: a voxel is carved by a frame where it falls outside
 /// the mask, outside the image or behind the camera (every view of a
@@ -184,12 +192,7 @@ fn carve(
             for i in 0..cells {
                 let x = centre + Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * step
                     - Vec3::repeat(half);
-                let inside = frames.iter().all(|&(mask, w, h, cam)| {
-                    cam.project(&x)
-                        .and_then(|(px, py, _)| mask_at(mask, w, h, px, py))
-                        .is_some_and(|m| m > 0.5)
-                });
-                if inside {
+                if inside_every_mask(frames, &x) {
                     kept.push(x);
                 }
             }
@@ -267,13 +270,7 @@ pub fn estimate_object_frame(
     }
     let axes: Vec<Ray> =
         frames.iter().map(|f| f.3.ray_through(f.3.intrinsics.cx, f.3.intrinsics.cy)).collect();
-    let focus = nearest_to_rays(&axes).filter(|p| {
-        frames.iter().all(|&(mask, w, h, cam)| {
-            cam.project(p)
-                .and_then(|(px, py, _)| mask_at(mask, w, h, px, py))
-                .is_some_and(|m| m > 0.5)
-        })
-    });
+    let focus = nearest_to_rays(&axes).filter(|p| inside_every_mask(frames, p));
     let (centre0, centre_from) = match focus {
         Some(p) => (p, "cameras' optical axes"),
         None => (
@@ -321,25 +318,6 @@ pub fn estimate_object_frame(
             }
         }
     };
-    // The size: the largest angle between the ray to the centre and a mask
-    // pixel's ray, as a distance at the camera's range.
-    let silhouette = frames
-        .iter()
-        .map(|&(mask, w, h, cam)| {
-            let to = (centre0 - cam.origin()).normalize();
-            let mut widest: f64 = 0.0;
-            for (i, &m) in mask.iter().enumerate().take(w * h) {
-                if m > 0.5 {
-                    let d = cam.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5).direction;
-                    widest = widest.max(d.dot(&to).clamp(-1.0, 1.0).acos());
-                }
-            }
-            (centre0 - cam.origin()).norm() * widest.min(std::f64::consts::FRAC_PI_2).sin()
-        })
-        .fold(0.0, f64::max);
-    if silhouette <= 0.0 {
-        return Err("the masks have no extent".into());
-    }
     // A horizontal basis, and the footprint's best yaw.
     let e1 = {
         let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
@@ -390,6 +368,25 @@ pub fn estimate_object_frame(
     let x = y.cross(&z);
     let rotation =
         nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    // The size: the largest angle between the ray to the centre and a mask
+    // pixel's ray, as a distance at the camera's range.
+    let silhouette = frames
+        .iter()
+        .map(|&(mask, w, h, cam)| {
+            let to = (centre0 - cam.origin()).normalize();
+            let mut widest: f64 = 0.0;
+            for (i, &m) in mask.iter().enumerate().take(w * h) {
+                if m > 0.5 {
+                    let d = cam.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5).direction;
+                    widest = widest.max(d.dot(&to).clamp(-1.0, 1.0).acos());
+                }
+            }
+            (centre0 - cam.origin()).norm() * widest.min(std::f64::consts::FRAC_PI_2).sin()
+        })
+        .fold(0.0, f64::max);
+    if silhouette <= 0.0 {
+        return Err("the masks have no extent".into());
+    }
     Ok(EstimatedFrame {
         capture_from_object: Similarity {
             rotation,

@@ -198,7 +198,7 @@ impl Trainer {
         // sample order, so that what a sample sees does not depend on which
         // worker runs it.
         let seeds: Vec<u64> = samples.iter().map(|_| self.rng.random()).collect();
-        let b = samples.len().max(1) as f64;
+        let b = samples.len().max(1);
         let workers = self.workers.min(samples.len()).max(1);
         let clock = std::time::Instant::now();
         let results = sample_gradients(
@@ -207,13 +207,13 @@ impl Trainer {
             &samples,
             &seeds,
             workers,
-            (&self.cfg, step, b),
+            (&self.cfg, step, b as f64),
             &self.device,
         )?;
         let wall = clock.elapsed().as_secs_f64();
         // Summed in sample order: the same gradients whatever the workers.
         let mut sum = StepMetrics::default();
-        let (mut value, mut compute) = (0.0f32, 0.0f64);
+        let mut value = 0.0f32;
         let mut grads = GradientsAccumulator::<Trainable>::new();
         for r in results {
             value += r.value;
@@ -222,10 +222,6 @@ impl Trainer {
             split.render += r.metrics.split.render;
             split.losses += r.metrics.split.losses;
             split.backward += r.backward;
-            compute += r.metrics.split.transformer
-                + r.metrics.split.render
-                + r.metrics.split.losses
-                + r.backward;
             grads.accumulate(&self.net, r.grads);
         }
         if !value.is_finite() {
@@ -236,6 +232,7 @@ impl Trainer {
         // The parts of the split are per-sample times summed over the
         // samples; with several workers they add up to more than the wall
         // time, so they are scaled to it.
+        let compute = split.transformer + split.render + split.losses + split.backward;
         if compute > 0.0 && workers > 1 {
             let k = wall / compute;
             split.transformer *= k;
@@ -243,7 +240,6 @@ impl Trainer {
             split.losses *= k;
             split.backward *= k;
         }
-        let b = b as f32;
         let clock = std::time::Instant::now();
         let lr = self.cfg.lr_at(step) * rewarm_factor(self.rewarm_from, step);
         let net =
@@ -252,7 +248,7 @@ impl Trainer {
         sync(&self.device)?;
         split.optimizer = clock.elapsed().as_secs_f64();
         self.step += 1;
-        let mut m = scale(sum, 1.0 / b);
+        let mut m = scale(sum, 1.0 / b as f32);
         m.split = split;
         m.step = step;
         m.lr = lr;
@@ -463,38 +459,32 @@ fn sample_gradients(
     if workers <= 1 {
         return (0..samples.len()).map(|i| one(net, lpips, i)).collect();
     }
-    let mut slots: Vec<Option<Result<SampleGradients, TrainError>>> =
-        (0..samples.len()).map(|_| None).collect();
+    // Each worker takes a contiguous run of the samples; joined in order,
+    // the runs give the samples' results in sample order.
+    let per_worker = samples.len().div_ceil(workers);
     std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..workers)
-            .map(|w| {
+        let handles: Vec<_> = (0..samples.len())
+            .step_by(per_worker)
+            .map(|start| {
                 let net = net.clone().fork(device);
                 let lpips = lpips.cloned();
                 let one = &one;
+                let end = (start + per_worker).min(samples.len());
                 scope.spawn(move || {
-                    (w..samples.len())
-                        .step_by(workers)
-                        .map(|i| (i, one(&net, lpips.as_ref(), i)))
-                        .collect::<Vec<_>>()
+                    (start..end).map(|i| one(&net, lpips.as_ref(), i)).collect::<Vec<_>>()
                 })
             })
             .collect();
+        let mut out = Vec::with_capacity(samples.len());
         for h in handles {
-            match h.join() {
-                Ok(done) => {
-                    for (i, r) in done {
-                        slots[i] = Some(r);
-                    }
-                }
-                Err(_) => return Err(TrainError::Invalid("a training worker panicked".into())),
+            let done =
+                h.join().map_err(|_| TrainError::Invalid("a training worker panicked".into()))?;
+            for r in done {
+                out.push(r?);
             }
         }
-        Ok(())
-    })?;
-    slots
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(TrainError::Invalid("a sample was not run".into()))))
-        .collect()
+        Ok(out)
+    })
 }
 
 #[cfg(test)]
