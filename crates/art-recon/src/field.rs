@@ -219,7 +219,7 @@ mod tests {
     /// A decoder whose MLPs are all zero: every part's SDF is the prior
     /// alone, a sphere of radius 0.1 around its box centre, grey.
     fn sphere_decoder(device: &Device) -> FieldDecoder {
-        let cfg = FieldConfig::default();
+        let cfg = FieldConfig { prior: art_render::field::Prior::Sphere, ..FieldConfig::default() };
         let zero = |i: usize, o: usize| {
             LinearConfig::new(i, o).with_initializer(Initializer::Zeros).init(device)
         };

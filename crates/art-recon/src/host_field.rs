@@ -82,6 +82,8 @@ pub struct HostField {
     center: [f32; 3],
     half: [f32; 3],
     prior: f32,
+    prior_shape: art_render::field::Prior,
+    radius: f32,
     activation: Activation,
     sdf: Folded,
     rgb: Folded,
@@ -114,6 +116,8 @@ impl HostField {
             center: [c3[0], c3[1], c3[2]],
             half: [s3[0] * 0.5, s3[1] * 0.5, s3[2] * 0.5],
             prior: (cfg.prior_fraction * cfg.radius) as f32,
+            prior_shape: cfg.prior,
+            radius: cfg.radius as f32,
             activation: cfg.activation,
             sdf: Folded::new(&table, c, &decoder.sdf_hidden, &decoder.sdf_out),
             rgb: Folded::new(&table, c, &decoder.rgb_hidden, &decoder.rgb_out),
@@ -173,6 +177,22 @@ impl HostField {
         in_parallel(points, |chunk| self.rgb_serial(chunk))
     }
 
+    /// The SDF prior at offset `d` from the box centre, as
+    /// `FieldDecoder::sdf_prior`.
+    fn prior_at(&self, d: [f32; 3]) -> f32 {
+        match self.prior_shape {
+            art_render::field::Prior::Sphere => {
+                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 1e-12).sqrt() - self.prior
+            }
+            art_render::field::Prior::Box => {
+                let inset = 1.0 - self.prior / self.radius;
+                let q: [f32; 3] = std::array::from_fn(|a| d[a].abs() - self.half[a] * inset);
+                let outside = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f32>() + 1e-12;
+                outside.sqrt() + q[0].max(q[1]).max(q[2]).min(0.0)
+            }
+        }
+    }
+
     fn sdf_serial(&self, points: &[[f32; 3]]) -> Vec<f32> {
         let mut h = vec![0f32; self.sdf.hidden()];
         points
@@ -181,7 +201,7 @@ impl HostField {
                 self.hidden(&self.sdf, &self.lookup(p), &mut h);
                 let mlp = dot(&h, &self.sdf.out_w) + self.sdf.out_b[0];
                 let d: [f32; 3] = std::array::from_fn(|a| p[a] - self.center[a]);
-                mlp + ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 1e-12).sqrt() - self.prior)
+                mlp + self.prior_at(d)
             })
             .collect()
     }
@@ -285,8 +305,13 @@ mod tests {
     fn host_field_equals_the_decoder() {
         let dev = Device::flex();
         dev.seed(3);
-        for activation in [Activation::Silu, Activation::Relu] {
-            let cfg = FieldConfig { activation, ..Default::default() };
+        use art_render::field::Prior;
+        for (activation, prior) in [
+            (Activation::Silu, Prior::Sphere),
+            (Activation::Relu, Prior::Sphere),
+            (Activation::Silu, Prior::Box),
+        ] {
+            let cfg = FieldConfig { activation, prior, ..Default::default() };
             let decoder = cfg.init(&dev);
             let planes =
                 Tensor::<5>::random([3, 6, 16, 9, 7], Distribution::Normal(0.0, 1.0), &dev);

@@ -19,7 +19,7 @@ use art_render::field::{normalise_points, query_hexaplanes, query_hexaplanes_gri
 use art_render::fused::query_hexaplanes_fused;
 use art_render::render::sample_rays;
 use art_render::{
-    render, Activation, FieldConfig, FieldDecoder, Parts, Rays, RenderOptions, Sampling,
+    render, Activation, FieldConfig, FieldDecoder, Parts, Prior, Rays, RenderOptions, Sampling,
 };
 use burn::module::Module;
 use burn::tensor::{Device, Distribution, Tensor};
@@ -173,7 +173,9 @@ fn main() {
         parts_fwd.size.clone(),
     );
     let features = query_hexaplanes(parts_fwd.planes.clone(), x_hat.clone());
-    let field = decoder.decode(features.clone(), offset.clone());
+    let half = parts_fwd.size.clone().reshape([P, 1, 3]) * 0.5;
+    let half_ad = Tensor::<3>::from_data(half.to_data(), &ad);
+    let field = decoder.decode(features.clone(), offset.clone(), half.clone());
     let sigma = density(field.sdf.clone().reshape([P, n, S]), options.beta);
     let rgb = field.rgb.clone().reshape([P, n, S, 3]);
     let tau = sigma * delta;
@@ -262,10 +264,10 @@ fn main() {
         ),
     ));
     rows.push((
-        "MLPs + SDF prior + density, SiLU (default)",
+        "MLPs + SDF prior + density, SiLU, box prior (default)",
         median_of_5(
             || {
-                let f = decoder.decode(features.clone(), offset.clone());
+                let f = decoder.decode(features.clone(), offset.clone(), half.clone());
                 let _ = (density(f.sdf, options.beta).sum() + f.rgb.sum()).into_scalar::<f32>();
             },
             &base,
@@ -273,7 +275,7 @@ fn main() {
         median_of_5(
             || {
                 let (f, o) = (leaf(&features), leaf(&offset));
-                let out = decoder_ad.decode(f.clone(), o);
+                let out = decoder_ad.decode(f.clone(), o, half_ad.clone());
                 let g = (density(out.sdf, options.beta).sum() + out.rgb.sum()).backward();
                 let _ = f.grad(&g).expect("grad").sum().into_scalar::<f32>();
             },
@@ -285,7 +287,7 @@ fn main() {
         "MLPs + SDF prior + density, ReLU",
         median_of_5(
             || {
-                let f = relu_decoder.decode(features.clone(), offset.clone());
+                let f = relu_decoder.decode(features.clone(), offset.clone(), half.clone());
                 let _ = (density(f.sdf, options.beta).sum() + f.rgb.sum()).into_scalar::<f32>();
             },
             &base,
@@ -293,7 +295,29 @@ fn main() {
         median_of_5(
             || {
                 let (f, o) = (leaf(&features), leaf(&offset));
-                let out = relu_ad.decode(f.clone(), o);
+                let out = relu_ad.decode(f.clone(), o, half_ad.clone());
+                let g = (density(out.sdf, options.beta).sum() + out.rgb.sum()).backward();
+                let _ = f.grad(&g).expect("grad").sum().into_scalar::<f32>();
+            },
+            &ad,
+        ),
+    ));
+    let sphere_decoder: FieldDecoder =
+        FieldConfig { prior: Prior::Sphere, ..config.clone() }.init(&base);
+    let sphere_ad: FieldDecoder = sphere_decoder.clone().fork(&ad);
+    rows.push((
+        "MLPs + SDF prior + density, SiLU, sphere prior (the paper's)",
+        median_of_5(
+            || {
+                let f = sphere_decoder.decode(features.clone(), offset.clone(), half.clone());
+                let _ = (density(f.sdf, options.beta).sum() + f.rgb.sum()).into_scalar::<f32>();
+            },
+            &base,
+        ),
+        median_of_5(
+            || {
+                let (f, o) = (leaf(&features), leaf(&offset));
+                let out = sphere_ad.decode(f.clone(), o, half_ad.clone());
                 let g = (density(out.sdf, options.beta).sum() + out.rgb.sum()).backward();
                 let _ = f.grad(&g).expect("grad").sum().into_scalar::<f32>();
             },

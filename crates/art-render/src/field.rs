@@ -22,6 +22,28 @@ pub enum Activation {
     Relu,
 }
 
+/// The shape every part's SDF starts from (the MLP adds to it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Prior {
+    /// The paper's sphere `‖x − centre‖ − prior_fraction·r` (supp. Eq. for
+    /// `s_p`): every part starts as a ball of radius 0.1 r, whatever its
+    /// box. The prior of configurations written before [`Prior::Box`].
+    Sphere,
+    /// The part's box, inset by `prior_fraction` of its half-size on every
+    /// axis (beyond the paper; docs/experiments.md, "A box prior"). Every
+    /// part starts as its predicted box, so the field learns only how the
+    /// part differs from it, and the rendering losses reach the box's
+    /// centre and size through the prior. The default.
+    Box,
+}
+
+/// The prior of a configuration that names none: written before the box
+/// prior existed, so trained with the sphere.
+fn legacy_prior() -> Prior {
+    Prior::Sphere
+}
+
 /// Sizes of the [`FieldDecoder`]. The paper does not give them (it cites
 /// MeshLRM/LIRM for "two small MLPs"); the defaults are ours.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,8 +62,13 @@ pub struct FieldConfig {
     /// `‖x − centre‖ − prior_fraction·r` and by the prismatic conversion
     /// `d = 2r·S`. Default 1.
     pub radius: f64,
-    /// Radius of the prior sphere as a fraction of `r` (paper: 0.1).
+    /// Radius of the prior sphere as a fraction of `r` (paper: 0.1); with
+    /// [`Prior::Box`], the inset as a fraction of the half-size.
     pub prior_fraction: f64,
+    /// The prior's shape. Default [`Prior::Box`]; a file without it reads
+    /// [`Prior::Sphere`], the prior it was trained with.
+    #[serde(default = "legacy_prior")]
+    pub prior: Prior,
 }
 
 impl Default for FieldConfig {
@@ -52,6 +79,7 @@ impl Default for FieldConfig {
             activation: Activation::Silu,
             radius: 1.0,
             prior_fraction: 0.1,
+            prior: Prior::Box,
         }
     }
 }
@@ -122,17 +150,26 @@ impl FieldDecoder {
         sigmoid(self.rgb_out.forward(self.act(self.rgb_hidden.forward(features))))
     }
 
-    /// The SDF prior `s_bias(x) = ‖x − centre‖ − 0.1r` (supp. Eq. for `s_p`),
+    /// The SDF prior `s_bias(x) = ‖x − centre‖ − 0.1r` (supp. Eq. for `s_p`;
+    /// or, with [`Prior::Box`], the SDF of the inset box [`box_sdf`]),
     /// from the offsets `x − centre` `[P, M, 3]` in object units → `[P, M]`.
     /// The paper writes `‖x_p‖` "defined in the part's local space"; we
     /// measure from the box centre in object units (not in the normalised
     /// `x̂`, which would make the prior an ellipsoid scaled by the box), as
     /// `DESIGN.md` fixes it. A `1e-12` under the root keeps the gradient
     /// finite at the centre.
-    pub fn sdf_prior(&self, offset: Tensor<3>) -> Tensor<2> {
+    ///
+    /// `half`: the parts' half-sizes, `[P, 1, 3]` or one per point `[P, M,
+    /// 3]` (used by [`Prior::Box`] only).
+    pub fn sdf_prior(&self, offset: Tensor<3>, half: Tensor<3>) -> Tensor<2> {
         let [p, m, _] = offset.dims();
-        let r = self.config.prior_fraction * self.config.radius;
-        (offset.square().sum_dim(2) + 1e-12).sqrt().reshape([p, m]) - r
+        match self.config.prior {
+            Prior::Sphere => {
+                let r = self.config.prior_fraction * self.config.radius;
+                (offset.square().sum_dim(2) + 1e-12).sqrt().reshape([p, m]) - r
+            }
+            Prior::Box => box_sdf(offset, half * (1.0 - self.config.prior_fraction)),
+        }
     }
 
     /// SDF and colour of every part at points given in each part's rest
@@ -145,16 +182,18 @@ impl FieldDecoder {
         size: Tensor<2>,
         points: Tensor<3>,
     ) -> FieldSample {
-        let (offset, x_hat) = normalise_points(points, center, size);
+        let p = size.dims()[0];
+        let (offset, x_hat) = normalise_points(points, center, size.clone());
         let features = query_hexaplanes(planes, x_hat);
-        self.decode(features, offset)
+        self.decode(features, offset, size.reshape([p, 1, 3]) * 0.5)
     }
 
     /// The MLP part of [`query`](Self::query): features `[P, M, 3C]` and
     /// offsets `x − centre` `[P, M, 3]` → SDF and colour.
-    pub fn decode(&self, features: Tensor<3>, offset: Tensor<3>) -> FieldSample {
+    /// `half`: the parts' half-sizes (see [`sdf_prior`](Self::sdf_prior)).
+    pub fn decode(&self, features: Tensor<3>, offset: Tensor<3>, half: Tensor<3>) -> FieldSample {
         let [p, m, _] = features.dims();
-        let sdf = self.sdf_mlp(features.clone()).reshape([p, m]) + self.sdf_prior(offset);
+        let sdf = self.sdf_mlp(features.clone()).reshape([p, m]) + self.sdf_prior(offset, half);
         FieldSample { sdf, rgb: self.rgb_mlp(features) }
     }
 
@@ -167,9 +206,10 @@ impl FieldDecoder {
         points: Tensor<3>,
     ) -> Tensor<2> {
         let [p, m, _] = points.dims();
-        let (offset, x_hat) = normalise_points(points, center, size);
+        let (offset, x_hat) = normalise_points(points, center, size.clone());
         let features = query_hexaplanes(planes, x_hat);
-        self.sdf_mlp(features).reshape([p, m]) + self.sdf_prior(offset)
+        self.sdf_mlp(features).reshape([p, m])
+            + self.sdf_prior(offset, size.reshape([p, 1, 3]) * 0.5)
     }
 
     /// The SDF's gradient `∇s` `[P, M, 3]` at rest-frame points `[P, M, 3]`
@@ -220,6 +260,18 @@ impl FieldDecoder {
         let norm = (grad.clone().square().sum_dim(2) + 1e-20).sqrt();
         grad / norm
     }
+}
+
+/// The SDF of the box of half-sizes `half` `[P, 1, 3]` centred at the
+/// origin, at `offset` `[P, M, 3]` → `[P, M]`: `‖max(q, 0)‖ + min(maxᵢ qᵢ,
+/// 0)` with `q = |offset| − half` (exact outside and inside). A `1e-12`
+/// under the root keeps the gradient finite on the box.
+pub fn box_sdf(offset: Tensor<3>, half: Tensor<3>) -> Tensor<2> {
+    let [p, m, _] = offset.dims();
+    let q = offset.abs() - half;
+    let outside = (q.clone().clamp_min(0.0).square().sum_dim(2) + 1e-12).sqrt();
+    let inside = q.max_dim(2).clamp_max(0.0);
+    (outside + inside).reshape([p, m])
 }
 
 /// Rest-frame points `[P, M, 3]` → (offset `x − centre` in object units,
@@ -482,5 +534,68 @@ mod tests {
         close(&a.0, &b.0, "values");
         close(&a.1, &b.1, "plane gradients");
         close(&a.2, &b.2, "coordinate gradients");
+    }
+
+    /// The box SDF against hand-computed distances: inside (the nearest
+    /// face), on a face, beyond a face, a edge and a corner.
+    #[test]
+    fn box_sdf_of_hand_computed_points() {
+        let dev = Device::flex();
+        let half =
+            Tensor::<3>::from_data(TensorData::new(vec![1.0f32, 0.5, 0.25], [1, 1, 3]), &dev);
+        let pts = [
+            [0.0f32, 0.0, 0.0], // inside: −0.25 (the z faces)
+            [0.5, 0.2, 0.0],    // inside: −0.25 (z faces at 0.25, y at 0.3 away)
+            [1.0, 0.0, 0.0],    // on the +x face
+            [1.5, 0.0, 0.0],    // 0.5 beyond +x
+            [1.3, 0.9, 0.0],    // beyond the x–y edge: hypot(0.3, 0.4) = 0.5
+            [2.0, 1.5, 1.25],   // beyond the corner: ‖(1, 1, 1)‖
+        ];
+        let want = [-0.25f32, -0.25, 0.0, 0.5, 0.5, 3f32.sqrt()];
+        let offset = Tensor::<3>::from_data(
+            TensorData::new(pts.iter().flatten().copied().collect::<Vec<_>>(), [1, 6, 3]),
+            &dev,
+        );
+        let got = values(box_sdf(offset, half));
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-5, "box SDF {got:?}, want {want:?}");
+        }
+    }
+
+    /// The box prior's gradients with respect to the offsets and the box's
+    /// half-sizes (the rendering loss reaches the box through them) match
+    /// central differences, away from the box's kinks.
+    #[test]
+    fn box_sdf_gradients_match_finite_differences() {
+        let dev = Device::flex().autodiff();
+        let offsets = vec![0.3f32, -0.1, 0.05, 1.4, 0.2, -0.1, -1.3, 0.8, 0.4, 0.1, 0.6, -0.9];
+        let halves = vec![1.0f32, 0.5, 0.25];
+        let eval = |o: &[f32], h: &[f32]| -> f32 {
+            let o = Tensor::<3>::from_data(TensorData::new(o.to_vec(), [1, 4, 3]), &dev);
+            let h = Tensor::<3>::from_data(TensorData::new(h.to_vec(), [1, 1, 3]), &dev);
+            box_sdf(o, h).sum().into_scalar::<f32>()
+        };
+        let o = Tensor::<3>::from_data(TensorData::new(offsets.clone(), [1, 4, 3]), &dev)
+            .require_grad();
+        let h =
+            Tensor::<3>::from_data(TensorData::new(halves.clone(), [1, 1, 3]), &dev).require_grad();
+        let grads = box_sdf(o.clone(), h.clone()).sum().backward();
+        let (go, gh) =
+            (values(o.grad(&grads).expect("offset")), values(h.grad(&grads).expect("half")));
+        let eps = 1e-3f32;
+        for i in 0..offsets.len() {
+            let (mut a, mut b) = (offsets.clone(), offsets.clone());
+            a[i] += eps;
+            b[i] -= eps;
+            let fd = (eval(&a, &halves) - eval(&b, &halves)) / (2.0 * eps);
+            assert!((fd - go[i]).abs() < 2e-3, "offset {i}: analytic {} vs FD {fd}", go[i]);
+        }
+        for i in 0..3 {
+            let (mut a, mut b) = (halves.clone(), halves.clone());
+            a[i] += eps;
+            b[i] -= eps;
+            let fd = (eval(&offsets, &a) - eval(&offsets, &b)) / (2.0 * eps);
+            assert!((fd - gh[i]).abs() < 2e-3, "half {i}: analytic {} vs FD {fd}", gh[i]);
+        }
     }
 }

@@ -13,8 +13,8 @@
 //! - [`importance`]: where the samples go on each segment: uniform strata,
 //!   and (beyond the paper) importance samples from a gradient-free pass;
 //! - [`field`]: the hexa-plane query and the [`FieldDecoder`] (SDF and RGB
-//!   MLPs shared by all parts, SDF = MLP + sphere prior), finite-difference
-//!   normals;
+//!   MLPs shared by all parts, SDF = MLP + prior: the part's box, or the
+//!   paper's sphere), finite-difference normals;
 //! - [`density`]: VolSDF's SDF → density;
 //! - [`composite`]: transmittance accumulation per part and the merged,
 //!   depth-sorted composite of all parts;
@@ -39,7 +39,7 @@ pub mod render;
 pub mod sampling;
 
 pub use art_core::JointKind;
-pub use field::{Activation, FieldConfig, FieldDecoder};
+pub use field::{Activation, FieldConfig, FieldDecoder, Prior};
 pub use host::{pixel_rays, render_on_host, HostRender};
 pub use render::{
     kinds_from_logits, render, render_at, CompositeRender, PartRender, PartSamples, Parts,

@@ -465,7 +465,8 @@ pub fn sample_parts(
             PlaneSampler::GridSample => query_hexaplanes_grid_sample(parts.planes.clone(), x_hat),
             PlaneSampler::Fused => fused_dense(parts.planes.clone(), x_hat),
         };
-        let field = decoder.decode(features, offset);
+        let half = parts.size.clone().reshape([p, 1, 3]) * 0.5;
+        let field = decoder.decode(features, offset, half);
         (field.sdf.reshape([p, n, s]), field.rgb.reshape([p, n, s, 3]))
     } else if h == 0 {
         (Tensor::zeros([p, n, s], &device), Tensor::zeros([p, n, s, 3], &device))
@@ -477,7 +478,7 @@ pub fn sample_parts(
         let center = parts.center.clone().select(0, part_index.clone()).reshape([h, 1, 3]);
         let half = parts.size.clone().select(0, part_index.clone()).reshape([h, 1, 3]) * 0.5;
         let offset = pts - center;
-        let x_hat = (offset.clone() / half).reshape([h * s, 3]);
+        let x_hat = (offset.clone() / half.clone()).reshape([h * s, 3]);
         let sample_part = part_index.reshape([h, 1]).expand([h, s]).reshape([h * s]);
         let features = match options.plane_sampler {
             PlaneSampler::Fused => fused_flat(parts.planes.clone(), x_hat, sample_part),
@@ -486,6 +487,7 @@ pub fn sample_parts(
         let field = decoder.decode(
             features.reshape([1, h * s, 3 * decoder.config.plane_channels]),
             offset.reshape([1, h * s, 3]),
+            half.expand([h, s, 3]).reshape([1, h * s, 3]),
         );
         let sdf = Tensor::<2>::zeros([p * n, s], &device).select_assign(
             0,

@@ -9,7 +9,7 @@ mod common;
 use art_core::kinematics::{physical_from_normalised, ray_in_part};
 use art_core::{Joint, JointKind, Ray, UnitVec3, Vec3};
 use art_render::kinematics::rays_in_parts;
-use art_render::{render, FieldConfig, PlaneSampler, RenderOptions, Sampling};
+use art_render::{render, FieldConfig, PlaneSampler, Prior, RenderOptions, Sampling};
 use burn::tensor::{Device, FloatDType, Tensor};
 use common::*;
 use rand::{Rng, SeedableRng};
@@ -39,7 +39,14 @@ struct Case {
 
 impl Case {
     fn new(seed: u64) -> Self {
-        let config = FieldConfig { plane_channels: 4, hidden: 16, ..FieldConfig::default() };
+        // The sphere prior: smooth everywhere but the centre, so central
+        // differences stay on one side of every kink.
+        let config = FieldConfig {
+            plane_channels: 4,
+            hidden: 16,
+            prior: Prior::Sphere,
+            ..FieldConfig::default()
+        };
         let parts = three_parts(seed, 4, 8);
         let rays = camera_rays(Vec3::new(0.9, -2.0, 1.1), Vec3::new(0.0, 0.0, 0.0), 6, 6);
         let n = rays.len();

@@ -8,14 +8,15 @@ mod common;
 
 use art_core::kinematics::{physical_from_normalised, ray_in_part};
 use art_core::{Joint, JointKind, Ray, UnitVec3, Vec3};
-use art_render::{render, FieldConfig, Parts, PlaneSampler, RenderOptions, Sampling};
+use art_render::{render, FieldConfig, Parts, PlaneSampler, Prior, RenderOptions, Sampling};
 use burn::tensor::{Device, Tensor};
 use common::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+/// The sphere prior, whose render these tests know analytically.
 fn small_config() -> FieldConfig {
-    FieldConfig { plane_channels: 4, hidden: 16, ..FieldConfig::default() }
+    FieldConfig { plane_channels: 4, hidden: 16, prior: Prior::Sphere, ..FieldConfig::default() }
 }
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {

@@ -174,6 +174,17 @@ impl Trainer {
             let decoder = init.with_file_name("decoder.safetensors");
             if decoder.is_file() {
                 art_model::checkpoint::load_module(&mut t.net.decoder, &decoder)?;
+                // ... with the SDF prior it was trained with (a sphere
+                // before the box prior existed), whatever today's default.
+                let json = init.with_file_name("decoder.json");
+                if json.is_file() {
+                    let text = std::fs::read_to_string(&json)
+                        .map_err(|e| art_core::Error::io(&json, e))?;
+                    let field: art_render::FieldConfig =
+                        serde_json::from_str(&text).map_err(|e| TrainError::json(&json, e))?;
+                    t.cfg.field.prior = field.prior;
+                    t.net.decoder.config.prior = field.prior;
+                }
             }
         }
         let cfg_text = serde_json::to_string_pretty(&t.cfg)
