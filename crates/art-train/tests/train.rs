@@ -62,7 +62,10 @@ fn run_and_score(cfg: TrainConfig, data: &Path, out: &Path) -> (Vec<StepMetrics>
 /// --bench overfit`, docs/experiments.md): on the training defaults, 300
 /// steps on one object fit its training views to ≥ 22 dB of per-part PSNR
 /// (every pixel, each part alone); with the renderer's gradients cut they
-/// do not, so the fit comes from the rendering losses.
+/// do not, so the fit comes from the rendering losses. (With the box prior
+/// the control is no longer far behind: the boxes, placed by the box loss
+/// alone, already draw the parts' silhouettes: 20.9 dB against 22.4 dB;
+/// on the sphere prior the gap was more than 5 dB.)
 #[test]
 fn overfitting_one_object_fits_its_views_and_lowers_articulation_error() {
     let root = tempfile::tempdir().expect("tmp");
@@ -83,7 +86,10 @@ fn overfitting_one_object_fits_its_views_and_lowers_articulation_error() {
     cut.cut_render_gradients = true;
     let (_, psnr_cut) = run_and_score(cut, &data, &root.path().join("cut"));
     eprintln!("with cut render gradients: {psnr_cut:.2} dB");
-    assert!(psnr_cut < psnr - 5.0, "{psnr_cut:.2} dB without render gradients");
+    assert!(
+        psnr_cut < 22.0 && psnr_cut < psnr - 1.0,
+        "{psnr_cut:.2} dB without render gradients (with them {psnr:.2} dB)"
+    );
 }
 
 fn parameters(t: &Trainer) -> Vec<f32> {

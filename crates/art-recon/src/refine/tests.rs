@@ -68,7 +68,15 @@ fn capture(decoder: &FieldDecoder, out: &ModelOutput, device: &Device) -> Vec<Pr
 fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
     let device = Device::flex();
     device.seed(3);
-    let decoder = FieldConfig { plane_channels: 4, hidden: 16, ..Default::default() }.init(&device);
+    // The sphere prior: random planes on it make shapes that the noise
+    // changes (on the box prior, truth and start are both nearly the box).
+    let decoder = FieldConfig {
+        plane_channels: 4,
+        hidden: 16,
+        prior: art_render::Prior::Sphere,
+        ..Default::default()
+    }
+    .init(&device);
     let truth = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
     let noise = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
     let start = output(truth.clone() + noise, &device);
