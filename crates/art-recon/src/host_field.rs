@@ -18,7 +18,7 @@
 //! The values equal burn's up to float rounding (different summation
 //! order; `exp` is accurate to a few ulp): tested below.
 
-use art_render::{Activation, FieldDecoder};
+use art_render::{Activation, FieldDecoder, Prior};
 use burn::nn::Linear;
 use burn::tensor::Tensor;
 
@@ -74,6 +74,14 @@ impl Folded {
     }
 }
 
+/// The SDF prior of one part on the host: the sphere's radius, or the
+/// inset box's half-sizes (object units).
+#[derive(Debug, Clone, Copy)]
+enum HostPrior {
+    Sphere(f32),
+    Box([f32; 3]),
+}
+
 /// One part's field on the host.
 #[derive(Debug, Clone)]
 pub struct HostField {
@@ -81,9 +89,7 @@ pub struct HostField {
     width: usize,
     center: [f32; 3],
     half: [f32; 3],
-    prior: f32,
-    prior_shape: art_render::field::Prior,
-    radius: f32,
+    prior: HostPrior,
     activation: Activation,
     sdf: Folded,
     rgb: Folded,
@@ -115,9 +121,13 @@ impl HostField {
             width: w,
             center: [c3[0], c3[1], c3[2]],
             half: [s3[0] * 0.5, s3[1] * 0.5, s3[2] * 0.5],
-            prior: (cfg.prior_fraction * cfg.radius) as f32,
-            prior_shape: cfg.prior,
-            radius: cfg.radius as f32,
+            prior: match cfg.prior {
+                Prior::Sphere => HostPrior::Sphere((cfg.prior_fraction * cfg.radius) as f32),
+                Prior::Box => {
+                    let inset = (1.0 - cfg.prior_fraction) as f32;
+                    HostPrior::Box(std::array::from_fn(|a| s3[a] * 0.5 * inset))
+                }
+            },
             activation: cfg.activation,
             sdf: Folded::new(&table, c, &decoder.sdf_hidden, &decoder.sdf_out),
             rgb: Folded::new(&table, c, &decoder.rgb_hidden, &decoder.rgb_out),
@@ -180,13 +190,10 @@ impl HostField {
     /// The SDF prior at offset `d` from the box centre, as
     /// `FieldDecoder::sdf_prior`.
     fn prior_at(&self, d: [f32; 3]) -> f32 {
-        match self.prior_shape {
-            art_render::field::Prior::Sphere => {
-                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 1e-12).sqrt() - self.prior
-            }
-            art_render::field::Prior::Box => {
-                let inset = 1.0 - self.prior / self.radius;
-                let q: [f32; 3] = std::array::from_fn(|a| d[a].abs() - self.half[a] * inset);
+        match self.prior {
+            HostPrior::Sphere(r) => (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 1e-12).sqrt() - r,
+            HostPrior::Box(half) => {
+                let q: [f32; 3] = std::array::from_fn(|a| d[a].abs() - half[a]);
                 let outside = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f32>() + 1e-12;
                 outside.sqrt() + q[0].max(q[1]).max(q[2]).min(0.0)
             }

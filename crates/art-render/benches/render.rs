@@ -263,67 +263,38 @@ fn main() {
             &ad,
         ),
     ));
-    rows.push((
-        "MLPs + SDF prior + density, SiLU, box prior (default)",
-        median_of_5(
+    // The field MLPs, prior and density of one decoder: forward, and forward
+    // + backward to the features.
+    let decode_row = |dec: &FieldDecoder| {
+        let dec_ad: FieldDecoder = dec.clone().fork(&ad);
+        let forward = median_of_5(
             || {
-                let f = decoder.decode(features.clone(), offset.clone(), half.clone());
+                let f = dec.decode(features.clone(), offset.clone(), half.clone());
                 let _ = (density(f.sdf, options.beta).sum() + f.rgb.sum()).into_scalar::<f32>();
             },
             &base,
-        ),
-        median_of_5(
+        );
+        let backward = median_of_5(
             || {
                 let (f, o) = (leaf(&features), leaf(&offset));
-                let out = decoder_ad.decode(f.clone(), o, half_ad.clone());
+                let out = dec_ad.decode(f.clone(), o, half_ad.clone());
                 let g = (density(out.sdf, options.beta).sum() + out.rgb.sum()).backward();
                 let _ = f.grad(&g).expect("grad").sum().into_scalar::<f32>();
             },
             &ad,
-        ),
-    ));
-    let relu_ad: FieldDecoder = relu_decoder.clone().fork(&ad);
-    rows.push((
-        "MLPs + SDF prior + density, ReLU",
-        median_of_5(
-            || {
-                let f = relu_decoder.decode(features.clone(), offset.clone(), half.clone());
-                let _ = (density(f.sdf, options.beta).sum() + f.rgb.sum()).into_scalar::<f32>();
-            },
-            &base,
-        ),
-        median_of_5(
-            || {
-                let (f, o) = (leaf(&features), leaf(&offset));
-                let out = relu_ad.decode(f.clone(), o, half_ad.clone());
-                let g = (density(out.sdf, options.beta).sum() + out.rgb.sum()).backward();
-                let _ = f.grad(&g).expect("grad").sum().into_scalar::<f32>();
-            },
-            &ad,
-        ),
-    ));
+        );
+        (forward, backward)
+    };
     let sphere_decoder: FieldDecoder =
         FieldConfig { prior: Prior::Sphere, ..config.clone() }.init(&base);
-    let sphere_ad: FieldDecoder = sphere_decoder.clone().fork(&ad);
-    rows.push((
-        "MLPs + SDF prior + density, SiLU, sphere prior (the paper's)",
-        median_of_5(
-            || {
-                let f = sphere_decoder.decode(features.clone(), offset.clone(), half.clone());
-                let _ = (density(f.sdf, options.beta).sum() + f.rgb.sum()).into_scalar::<f32>();
-            },
-            &base,
-        ),
-        median_of_5(
-            || {
-                let (f, o) = (leaf(&features), leaf(&offset));
-                let out = sphere_ad.decode(f.clone(), o, half_ad.clone());
-                let g = (density(out.sdf, options.beta).sum() + out.rgb.sum()).backward();
-                let _ = f.grad(&g).expect("grad").sum().into_scalar::<f32>();
-            },
-            &ad,
-        ),
-    ));
+    for (name, dec) in [
+        ("MLPs + SDF prior + density, SiLU, box prior (default)", &decoder),
+        ("MLPs + SDF prior + density, ReLU", &relu_decoder),
+        ("MLPs + SDF prior + density, SiLU, sphere prior (the paper's)", &sphere_decoder),
+    ] {
+        let (forward, backward) = decode_row(dec);
+        rows.push((name, forward, backward));
+    }
     let composite_both = |t: Tensor<3>, tau: Tensor<3>, rgb: Tensor<4>| {
         let per_part = accumulate(
             t.clone().reshape([P * n, S]),
