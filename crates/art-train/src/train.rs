@@ -133,6 +133,12 @@ impl Trainer {
                 ));
             }
             cfg.model = saved;
+            // ... and the field decoder it started with: its SDF prior above
+            // all (a run begun on the sphere stays on it, whatever today's
+            // default). Checkpoints from before `decoder.json` keep the run's.
+            if let Some(field) = saved_field_config(&ckpt.join("decoder.safetensors"))? {
+                cfg.field = field;
+            }
         }
         cfg.model.validate().map_err(TrainError::Invalid)?;
         let samples = sample_dirs(data)?;
@@ -176,12 +182,7 @@ impl Trainer {
                 art_model::checkpoint::load_module(&mut t.net.decoder, &decoder)?;
                 // ... with the SDF prior it was trained with (a sphere
                 // before the box prior existed), whatever today's default.
-                let json = init.with_file_name("decoder.json");
-                if json.is_file() {
-                    let text = std::fs::read_to_string(&json)
-                        .map_err(|e| art_core::Error::io(&json, e))?;
-                    let field: art_render::FieldConfig =
-                        serde_json::from_str(&text).map_err(|e| TrainError::json(&json, e))?;
+                if let Some(field) = saved_field_config(&decoder)? {
                     t.cfg.field.prior = field.prior;
                     t.net.decoder.config.prior = field.prior;
                 }
@@ -412,6 +413,18 @@ impl Trainer {
         self.rng = state.rng;
         Ok(())
     }
+}
+
+/// The field decoder's config saved beside `decoder` (its `decoder.json`),
+/// or `None` where there is none. A file from before the box prior names no
+/// `prior` and reads the sphere it was trained with.
+fn saved_field_config(decoder: &Path) -> Result<Option<art_render::FieldConfig>, TrainError> {
+    let json = decoder.with_file_name("decoder.json");
+    if !json.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&json).map_err(|e| art_core::Error::io(&json, e))?;
+    serde_json::from_str(&text).map(Some).map_err(|e| TrainError::json(&json, e))
 }
 
 /// The learning-rate factor after a light resume at `from`: linear from

@@ -169,8 +169,18 @@ fn a_resumed_run_reaches_the_same_parameters() {
             std::fs::copy(saved.join(name), light.join(name)).expect("copy");
         }
     }
+    // Its decoder.json as written before the box prior (no `prior`): the
+    // run resumes on the sphere it was trained with, not today's default.
+    let json = light.join("decoder.json");
+    let mut legacy: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("decoder.json")).expect("json");
+    assert_eq!(legacy["prior"], "box", "today's default");
+    legacy.as_object_mut().expect("object").remove("prior");
+    std::fs::write(&json, legacy.to_string()).expect("write");
     let mut l = Trainer::new(first.clone(), &data, &light_run, true, None, dev()).expect("light");
     assert_eq!(l.step, 3);
+    assert_eq!(l.cfg.field.prior, art_render::Prior::Sphere);
+    assert_eq!(l.net.decoder.config.prior, art_render::Prior::Sphere);
     assert_eq!(read(&light), read(&saved), "the light checkpoint's weights");
     let m = l.train_step().expect("a step after the light resume");
     let ramp = first.lr_at(3) / art_train::train::REWARM_STEPS as f64;
@@ -178,6 +188,8 @@ fn a_resumed_run_reaches_the_same_parameters() {
     // Resumed again inside the ramp (now from a full checkpoint), it keeps
     // the ramp.
     l.save_checkpoint().expect("checkpoint at step 4");
+    let saved_json = std::fs::read_to_string(&json).expect("decoder.json");
+    assert!(saved_json.contains("\"prior\": \"sphere\""), "{saved_json}");
     drop(l);
     let mut l = Trainer::new(first.clone(), &data, &light_run, true, None, dev()).expect("again");
     let m = l.train_step().expect("a step after resuming inside the ramp");
