@@ -833,8 +833,10 @@ fn the_bundled_weights_read_each_state_from_its_own_images() {
         for key in ["file_path", "mask_path", "depth_path", "partmask_path"] {
             prefix(&mut f[key]);
         }
-        for p in f["part_paths"].as_array_mut().into_iter().flatten() {
-            prefix(p);
+        for key in ["part_paths", "part_depth_paths"] {
+            for p in f[key].as_array_mut().into_iter().flatten() {
+                prefix(p);
+            }
         }
     }
     let swapped = dir.path().join("swapped");

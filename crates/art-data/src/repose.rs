@@ -161,7 +161,7 @@ pub fn recrop_frames(
             out.save(&path).map_err(|source| art_core::Error::Image { path, source })?;
         }
         if let Some(f) = frame.as_object_mut() {
-            for key in ["part_paths", "depth_path", "partmask_path"] {
+            for key in ["part_paths", "part_depth_paths", "depth_path", "partmask_path"] {
                 f.remove(key);
             }
             f.insert("fl_x".into(), serde_json::json!(fx * sx));

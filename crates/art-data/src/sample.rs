@@ -326,15 +326,19 @@ fn write_views(
                 intrinsics: cam.intrinsics.cropped_resized(0.0, 0.0, scale, s.sup_res, s.sup_res),
                 ..*cam
             };
-            let mut part_paths = vec![];
+            let (mut part_paths, mut part_depth_paths) = (vec![], vec![]);
             for k in 0..obj.parts.len() {
                 let one = posed_instances(obj, t, Some(k));
                 let r = w.render(renderer, &one, &sup_cam, settings);
                 let rel = format!("parts/{name}_p{k}.png");
                 w.png(&format!("{prefix}{rel}"), "part image", || r.rgba_png())?;
                 part_paths.push(rel);
+                let rel = format!("partdepth/{name}_p{k}.png");
+                w.png(&format!("{prefix}{rel}"), "part depth", || r.depth_png())?;
+                part_depth_paths.push(rel);
             }
             f.part_paths = Some(part_paths);
+            f.part_depth_paths = Some(part_depth_paths);
             f.state = Some(t as i64);
             frames.push(f);
         }
@@ -353,7 +357,10 @@ pub fn write_sample(
     let atomic = AtomicDir::create(out)?;
     let root_buf = atomic.path().to_path_buf();
     let root = root_buf.as_path();
-    mkdirs(root, &["images", "masks", "depth", "partmasks", "parts", "novel/images", "gt"])?;
+    mkdirs(
+        root,
+        &["images", "masks", "depth", "partmasks", "parts", "partdepth", "novel/images", "gt"],
+    )?;
     let mut w = Writer { dir: root, stats: SampleStats::default() };
     let mut renderer = Renderer::new();
     let background = seq.looks.background;
@@ -375,7 +382,10 @@ pub fn write_sample(
         &root.join("transforms.json"),
     )?;
     if let Some(cam) = seq.supervision.iter().flatten().next() {
-        mkdirs(root, &["supervise/images", "supervise/masks", "supervise/parts"])?;
+        mkdirs(
+            root,
+            &["supervise/images", "supervise/masks", "supervise/parts", "supervise/partdepth"],
+        )?;
         let frames = write_views(
             &mut w,
             &mut renderer,

@@ -77,6 +77,24 @@ fn a_sample_is_a_capture_with_ground_truth_and_extras() {
         assert_eq!(f.part_images.len(), gt.parts.len());
         assert_eq!(image::image_dimensions(&f.part_images[0]).expect("dims"), (64, 64));
         assert!(f.depth.is_some() && f.partmask.is_some() && f.mask.is_some());
+        // Each part's own depth: where its image is fully covered, a ray
+        // depth within the object's bounding sphere (r = 1); where it is
+        // empty, 0 (no hit).
+        assert_eq!(f.part_depths.len(), gt.parts.len());
+        let eye = f.camera.world_from_camera.translation.vector.norm() as f32;
+        for (image, depth) in f.part_images.iter().zip(&f.part_depths) {
+            let rgba = image::open(image).expect("part image").to_rgba8();
+            let depth = image::open(depth).expect("part depth").to_luma16();
+            assert_eq!(depth.dimensions(), rgba.dimensions());
+            for (c, d) in rgba.pixels().zip(depth.pixels()) {
+                let d = d.0[0] as f32 / art_raster::DEPTH_SCALE;
+                match c.0[3] {
+                    0 => assert_eq!(d, 0.0, "{}: depth where the part is not", image.display()),
+                    255 => assert!((eye - 1.01..=eye + 1.01).contains(&d), "{d} from {eye}"),
+                    _ => {}
+                }
+            }
+        }
         let img = cap.load_image(i).expect("image");
         assert!(img.mask.expect("mask").iter().any(|&m| m > 0.5), "object visible");
     }
@@ -130,6 +148,7 @@ fn extra_supervision_views_leave_the_inputs_as_they_were() {
     let parts = inputs.part_count.expect("part count");
     for f in &sup.frames {
         assert_eq!(f.part_images.len(), parts);
+        assert_eq!(f.part_depths.len(), parts, "each part's depth, as for the inputs");
         assert_eq!(image::image_dimensions(&f.part_images[0]).expect("dims"), (64, 64));
         assert!(f.mask.is_some() && f.depth.is_none());
         // not one of the input cameras

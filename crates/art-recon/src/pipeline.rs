@@ -44,8 +44,10 @@ pub struct ReconOptions {
     /// Texture size of the baked OBJ textures.
     pub texture_size: u32,
     /// Most triangles per part: above it the part is extracted again at a
-    /// coarser resolution (halving the cells), so a noisy field cannot make
-    /// meshes of millions of triangles.
+    /// coarser resolution ([`cells_within_budget`]), so a noisy field cannot
+    /// make meshes of millions of triangles. 64,000: a thin-walled part (a
+    /// dishwasher's tub, inside and out) needs ≈ 52,000 at 64 cells, and
+    /// 40,000 cut it to a resolution that lost its walls.
     pub max_triangles: usize,
     /// Told how far the long stages are (reading the frames, meshing the
     /// parts), for a progress bar.
@@ -105,7 +107,7 @@ impl Default for ReconOptions {
             parts: PartCount::FromCapture,
             mesh_res: 96,
             texture_size: 512,
-            max_triangles: 40_000,
+            max_triangles: 64_000,
             progress: Progress::default(),
             refine: None,
             normalise: Normalise::Auto,
@@ -611,10 +613,11 @@ pub fn reconstruct(
             let mc = MarchingCubesOptions { cells, ..Default::default() };
             let extraction = extract_mesh(&mut sdf, &bbox, &mc, &CleanOptions::default())?;
             prof.extractions += 1;
-            if extraction.mesh.triangles.len() <= opts.max_triangles || cells <= 16 {
+            let triangles = extraction.mesh.triangles.len();
+            if triangles <= opts.max_triangles || cells <= 16 {
                 break extraction.mesh;
             }
-            cells /= 2;
+            cells = cells_within_budget(cells, triangles, opts.max_triangles);
         };
         prof.extract_s = t_extract.elapsed().as_secs_f64();
         prof.cells = cells;
@@ -670,6 +673,17 @@ pub fn reconstruct(
     })
 }
 
+/// The marching-cubes resolution to try after `cells` gave `triangles`, over
+/// the budget `max`: a surface's triangle count grows as the square of the
+/// cells, so the resolution that should just fit (with 5 % to spare), at
+/// least one cell coarser and never under 16. Halving instead (a quarter of
+/// the triangles) lost thin walls that the budget had room for: a
+/// dishwasher's tub walls, 0.02 thick, vanish at 32 cells over 1.4.
+fn cells_within_budget(cells: usize, triangles: usize, max: usize) -> usize {
+    let fit = cells as f64 * (max as f64 / triangles.max(1) as f64).sqrt() * 0.95;
+    (fit.floor() as usize).min(cells.saturating_sub(1)).max(16)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -692,6 +706,16 @@ mod tests {
             existence: Tensor::zeros([2], device),
             limit: limit.map(|u| t2(vec![0.0, u], 1)),
         }
+    }
+
+    #[test]
+    fn a_mesh_over_budget_is_extracted_again_at_the_resolution_that_fits() {
+        // 45,944 triangles at 64 cells, 40,000 allowed: 0.933 × 64 × 0.95.
+        assert_eq!(cells_within_budget(64, 45_944, 40_000), 56);
+        // Always coarser, never under 16.
+        assert_eq!(cells_within_budget(64, 40_001, 40_000), 60);
+        assert_eq!(cells_within_budget(20, 4_000_000, 40_000), 16);
+        assert_eq!(cells_within_budget(17, 40_001, 40_000), 16);
     }
 
     #[test]

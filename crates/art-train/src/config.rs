@@ -41,6 +41,13 @@ pub struct TrainConfig {
     /// written before it existed (all rays uniform over the views).
     #[serde(default)]
     pub foreground_rays: f64,
+    /// Supervise each part's depth in its own render, where the sample has
+    /// per-part depth maps (`partdepth/`), instead of only where it is the
+    /// composite's nearest surface. Off by default: one object fits much
+    /// better with it (+2.1 dB on novel views in 1,500 steps), seven at once
+    /// a little worse (−0.5 dB; docs/experiments.md, "Per-part depth").
+    #[serde(default)]
+    pub part_depth: bool,
     /// Uniform samples (strata) per part along each ray.
     pub samples_per_part: usize,
     /// Importance samples per part along each ray, beyond the paper
@@ -94,6 +101,7 @@ impl TrainConfig {
             batch: 2,
             rays_per_state: 512,
             foreground_rays: 0.8,
+            part_depth: false,
             samples_per_part: 32,
             importance_samples: 32,
             lr: 4e-4,

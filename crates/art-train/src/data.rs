@@ -46,6 +46,11 @@ pub struct SupervisionView {
     /// the nearest surface (object units) and its part index, or `None`
     /// where no part is hit (the maps' pixel nearest to this pixel's centre).
     pub surface: Option<Vec<Option<(f32, u8)>>>,
+    /// Where the frame has them (samples generated since session 25): per
+    /// part, `[h·w]` ray depths of that part's own render (object units, 0
+    /// where the part alone is not hit), which see a part's surfaces where
+    /// another part hides them in the composite.
+    pub part_depths: Option<Vec<Vec<f32>>>,
 }
 
 /// Everything one training step needs from a sample.
@@ -73,7 +78,10 @@ impl TrainSample {
             .map(|v| {
                 let texels: usize = v.parts.iter().map(Vec::len).sum();
                 let surface = v.surface.as_ref().map_or(0, Vec::len);
-                texels * size_of::<[f32; 4]>() + surface * size_of::<Option<(f32, u8)>>()
+                let depths: usize = v.part_depths.iter().flatten().map(Vec::len).sum();
+                texels * size_of::<[f32; 4]>()
+                    + surface * size_of::<Option<(f32, u8)>>()
+                    + depths * size_of::<f32>()
             })
             .sum();
         inputs + supervision
@@ -135,6 +143,22 @@ fn load_surface(
         }
     }
     Ok(out)
+}
+
+/// One part's depth map (16-bit, object units × 1000, 0 = no hit), which is
+/// rendered with its part image and so must be of its size, `w × h`.
+fn load_part_depth(path: &Path, w: usize, h: usize) -> Result<Vec<f32>, Error> {
+    let d = image::open(path)
+        .map_err(|source| Error::Image { path: path.to_path_buf(), source })?
+        .to_luma16();
+    if (d.width() as usize, d.height() as usize) != (w, h) {
+        return Err(Error::field(
+            path,
+            "size",
+            format!("is {}×{}, the frame's part images {w}×{h}", d.width(), d.height()),
+        ));
+    }
+    Ok(d.pixels().map(|p| p.0[0] as f32 / art_raster::DEPTH_SCALE).collect())
 }
 
 fn load_rgba(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), Error> {
@@ -282,6 +306,17 @@ fn supervision_views(
             (Some(d), Some(m)) => Some(load_surface(d, m, w, h)?),
             _ => None,
         };
+        let part_depths = if f.part_depths.is_empty() {
+            None
+        } else if f.part_depths.len() != parts {
+            return Err(Error::field(
+                json,
+                format!("frames[{i}].part_depth_paths"),
+                format!("has {} depth maps, the object {parts} parts", f.part_depths.len()),
+            ));
+        } else {
+            Some(f.part_depths.iter().map(|p| load_part_depth(p, w, h)).collect::<Result<_, _>>()?)
+        };
         views.push(SupervisionView {
             camera,
             state: f.state,
@@ -289,6 +324,7 @@ fn supervision_views(
             height: h,
             parts: images,
             surface,
+            part_depths,
         });
     }
     Ok(views)

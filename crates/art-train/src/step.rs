@@ -22,8 +22,10 @@ struct RayBatch {
     rgb: Vec<Vec<[f32; 3]>>,
     alpha: Vec<Vec<f32>>,
     /// `[P][N]` ray depth of part `k`'s surface (object units) where the
-    /// ray's whole block shows part `k` nearest in a view with a depth map,
-    /// with weight 1 there and 0 elsewhere ([`depth_loss`]).
+    /// ray's whole block shows part `k`, with weight 1 there and 0
+    /// elsewhere ([`depth_loss`]): in part `k`'s own render where the view
+    /// has per-part depth maps and `part_depth` is on, else where part `k`
+    /// is the nearest surface of the composite's depth map.
     depth: Vec<Vec<f32>>,
     depth_weight: Vec<Vec<f32>>,
 }
@@ -41,6 +43,7 @@ fn pick_rays(
     n: usize,
     factor: usize,
     foreground: f64,
+    part_depth: bool,
     rng: &mut ChaCha8Rng,
 ) -> Option<RayBatch> {
     let views: Vec<&SupervisionView> = sample.supervision.iter().filter(|v| v.state == t).collect();
@@ -114,14 +117,45 @@ fn pick_rays(
             out.rgb[k].push(c.map(|x| x / count.max(1.0)));
             out.alpha[k].push(a / count.max(1.0));
         }
-        let (depth, part) = block_surface(v, bx, by, factor).unzip();
+        let nearest = block_surface(v, bx, by, factor);
         for k in 0..p {
-            let here = part == Some(k);
-            out.depth[k].push(if here { depth.unwrap_or(0.0) } else { 0.0 });
-            out.depth_weight[k].push(if here { 1.0 } else { 0.0 });
+            let target = match (&v.part_depths, part_depth) {
+                (Some(depths), true) => block_depth(&depths[k], v, bx, by, factor),
+                _ => nearest.filter(|&(_, part)| part == k).map(|(d, _)| d),
+            };
+            out.depth[k].push(target.unwrap_or(0.0));
+            out.depth_weight[k].push(if target.is_some() { 1.0 } else { 0.0 });
         }
     }
     Some(out)
+}
+
+/// The mean of one part's depth map `depth` (0 = not hit) over block (`bx`,
+/// `by`) of `factor × factor` pixels of `v`, where the part is hit at every
+/// pixel of the block inside the image.
+fn block_depth(
+    depth: &[f32],
+    v: &SupervisionView,
+    bx: usize,
+    by: usize,
+    factor: usize,
+) -> Option<f32> {
+    let (mut sum, mut count) = (0.0f32, 0usize);
+    for dy in 0..factor {
+        for dx in 0..factor {
+            let (x, y) = (bx * factor + dx, by * factor + dy);
+            if x >= v.width || y >= v.height {
+                continue;
+            }
+            let d = depth[y * v.width + x];
+            if d <= 0.0 {
+                return None;
+            }
+            sum += d;
+            count += 1;
+        }
+    }
+    (count > 0).then(|| sum / count as f32)
 }
 
 /// The mean ray depth and the part of block (`bx`, `by`) of `factor ×
@@ -150,7 +184,9 @@ fn block_surface(v: &SupervisionView, bx: usize, by: usize, factor: usize) -> Op
 
 /// The depth loss (beyond the paper, which has no depth term; the
 /// generator writes depth maps, so training may use them): per part, on the
-/// rays where the part is the nearest surface, `(Σᵢ wᵢ tᵢ − (Σᵢ wᵢ)·d)²`
+/// rays where the part's depth is known (where it is hit when rendered
+/// alone, from the per-part depth maps, or else where it is the composite's
+/// nearest surface), `(Σᵢ wᵢ tᵢ − (Σᵢ wᵢ)·d)²`
 /// with `d` the true ray depth, i.e. `O²·(t̄ − d)²` in terms of the part's
 /// opacity `O` and expected depth `t̄`. It moves the render's weight along
 /// the ray onto the surface without pulling the opacity, which the mask
@@ -288,9 +324,15 @@ pub(crate) fn object_losses(
     let (mut rgb_loss, mut mask_loss, mut depth_term) = (zero(), zero(), zero());
     let (mut states, mut depth_states) = (0usize, 0usize);
     for t in 0..mcfg.states {
-        let Some(batch) =
-            pick_rays(sample, t, cfg.rays_per_state, factor, cfg.foreground_rays, rng)
-        else {
+        let Some(batch) = pick_rays(
+            sample,
+            t,
+            cfg.rays_per_state,
+            factor,
+            cfg.foreground_rays,
+            cfg.part_depth,
+            rng,
+        ) else {
             continue;
         };
         let n = batch.rays.len();
@@ -450,8 +492,16 @@ mod tests {
                 hit(5.0, 0),
                 None,
             ]),
+            // part 0's own render: hit everywhere but column 3, and at
+            // depth 6 behind part 1 where the composite shows part 1.
+            part_depths: Some(vec![vec![1.0, 2.0, 6.0, 0.0, 3.0, 4.0, 5.0, 0.0]]),
         };
         assert_eq!(block_surface(&view, 0, 0, 2), Some((2.5, 0)));
+        let own = &view.part_depths.as_ref().expect("set")[0];
+        assert_eq!(block_depth(own, &view, 0, 0, 2), Some(2.5));
+        assert_eq!(block_depth(own, &view, 1, 0, 2), None, "a block the part does not fill");
+        assert_eq!(block_depth(own, &view, 2, 0, 1), Some(6.0), "hidden in the composite");
+        assert_eq!(block_depth(own, &view, 3, 1, 1), None);
         assert_eq!(block_surface(&view, 1, 0, 2), None, "a block with background");
         assert_eq!(block_surface(&view, 2, 0, 1), Some((5.0, 1)));
         assert_eq!(block_surface(&view, 2, 1, 1), Some((5.0, 0)));

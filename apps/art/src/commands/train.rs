@@ -54,6 +54,12 @@ pub struct Args {
     /// lpips, motion, bbox, giou, axis, pivot, dynamics, existence, limit).
     #[arg(long, value_delimiter = ',')]
     pub loss_weights: Vec<String>,
+    /// Supervise each part's depth in its own render, where the samples have
+    /// per-part depth maps (`partdepth/`), not only where the part is the
+    /// nearest surface: one object fits much better, several at once a
+    /// little worse (docs/experiments.md, "Per-part depth").
+    #[arg(long)]
+    pub part_depth: bool,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Where training runs (wgpu needs a build with `--features wgpu`).
@@ -108,6 +114,7 @@ fn run_training(a: Args) -> Result<()> {
     cfg.seed = a.seed;
     cfg.checkpoint_every = a.checkpoint_every;
     cfg.val_every = a.val_every;
+    cfg.part_depth = a.part_depth;
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
     let device = a.device.open()?.autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;

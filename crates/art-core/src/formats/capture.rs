@@ -69,6 +69,10 @@ pub struct FrameEntry {
     pub depth_path: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub partmask_path: Option<String>,
+    /// Each part's ray depth in its `part_paths` render (16-bit PNG, object
+    /// units × 1000, 0 = no hit), in the same order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub part_depth_paths: Option<Vec<String>>,
 }
 
 /// One checked frame; paths are resolved against the capture folder.
@@ -79,6 +83,8 @@ pub struct CaptureFrame {
     pub state: usize,
     pub camera: Camera,
     pub part_images: Vec<PathBuf>,
+    /// Each part's depth map in its `part_images` render (may be empty).
+    pub part_depths: Vec<PathBuf>,
     pub depth: Option<PathBuf>,
     pub partmask: Option<PathBuf>,
 }
@@ -219,10 +225,26 @@ impl Capture {
                 .enumerate()
                 .map(|(k, p)| resolve(i, &format!("part_paths[{k}]"), p))
                 .collect::<Result<Vec<_>>>()?;
+            let part_depths = f
+                .part_depth_paths
+                .iter()
+                .flatten()
+                .enumerate()
+                .map(|(k, p)| resolve(i, &format!("part_depth_paths[{k}]"), p))
+                .collect::<Result<Vec<_>>>()?;
             let depth = f.depth_path.as_ref().map(|p| resolve(i, "depth_path", p)).transpose()?;
             let partmask =
                 f.partmask_path.as_ref().map(|p| resolve(i, "partmask_path", p)).transpose()?;
-            frames.push(CaptureFrame { image, mask, state, camera, part_images, depth, partmask });
+            frames.push(CaptureFrame {
+                image,
+                mask,
+                state,
+                camera,
+                part_images,
+                part_depths,
+                depth,
+                partmask,
+            });
         }
         let state_count = frames.iter().map(|f| f.state).max().map_or(0, |m| m + 1);
         for t in 0..state_count {
