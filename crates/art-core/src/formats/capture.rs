@@ -218,20 +218,16 @@ impl Capture {
                 }
                 None => None,
             };
-            let part_images = f
-                .part_paths
-                .iter()
-                .flatten()
-                .enumerate()
-                .map(|(k, p)| resolve(i, &format!("part_paths[{k}]"), p))
-                .collect::<Result<Vec<_>>>()?;
-            let part_depths = f
-                .part_depth_paths
-                .iter()
-                .flatten()
-                .enumerate()
-                .map(|(k, p)| resolve(i, &format!("part_depth_paths[{k}]"), p))
-                .collect::<Result<Vec<_>>>()?;
+            // a per-part list of paths (absent: empty)
+            let resolve_all = |list: &Option<Vec<String>>, name: &str| {
+                list.iter()
+                    .flatten()
+                    .enumerate()
+                    .map(|(k, p)| resolve(i, &format!("{name}[{k}]"), p))
+                    .collect::<Result<Vec<_>>>()
+            };
+            let part_images = resolve_all(&f.part_paths, "part_paths")?;
+            let part_depths = resolve_all(&f.part_depth_paths, "part_depth_paths")?;
             let depth = f.depth_path.as_ref().map(|p| resolve(i, "depth_path", p)).transpose()?;
             let partmask =
                 f.partmask_path.as_ref().map(|p| resolve(i, "partmask_path", p)).transpose()?;
