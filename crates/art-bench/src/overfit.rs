@@ -236,7 +236,7 @@ pub fn run_overfit(
     let train_ray_psnr = tail.iter().sum::<f64>() / tail.len().max(1) as f64;
     let mut view_psnr = vec![];
     for dir in &samples {
-        let sample = art_train::data::load_sample(dir, &trainer.cfg.model)
+        let sample = art_train::data::load_sample(dir, &trainer.cfg.model, false)
             .map_err(art_train::train::TrainError::from)?;
         let all = art_train::val::training_view_psnr(&trainer.net, &sample, &trainer.cfg)?;
         let mut inputs = sample.clone();

@@ -46,7 +46,8 @@ pub struct SupervisionView {
     /// the nearest surface (object units) and its part index, or `None`
     /// where no part is hit (the maps' pixel nearest to this pixel's centre).
     pub surface: Option<Vec<Option<(f32, u8)>>>,
-    /// Where the frame has them (samples generated since session 25): per
+    /// Where the frame has them (samples generated since session 25) and
+    /// the run supervises them (`TrainConfig::part_depth`): per
     /// part, `[h·w]` ray depths of that part's own render (object units, 0
     /// where the part alone is not hit), which see a part's surfaces where
     /// another part hides them in the composite.
@@ -271,6 +272,7 @@ pub fn load_inputs(dir: &Path, cfg: &ModelConfig) -> Result<SampleInputs, Error>
 fn supervision_views(
     cap: &Capture,
     parts: usize,
+    part_depths: bool,
     json: &Path,
 ) -> Result<Vec<SupervisionView>, Error> {
     let mut views = Vec::with_capacity(cap.frames.len());
@@ -306,7 +308,7 @@ fn supervision_views(
             (Some(d), Some(m)) => Some(load_surface(d, m, w, h)?),
             _ => None,
         };
-        let part_depths = if f.part_depths.is_empty() {
+        let part_depths = if !part_depths || f.part_depths.is_empty() {
             None
         } else if f.part_depths.len() != parts {
             return Err(Error::field(
@@ -332,13 +334,16 @@ fn supervision_views(
 
 /// Reads a sample folder for training with the model's config: the input
 /// views, and as supervision their per-part images and those of the
-/// sample's extra supervision views (`supervise/`, when it has them).
-pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> {
+/// sample's extra supervision views (`supervise/`, when it has them), with
+/// their per-part depth maps where the sample has them and `part_depths`
+/// asks for them (`TrainConfig::part_depth`; else they are not read).
+pub fn load_sample(dir: &Path, cfg: &ModelConfig, part_depths: bool) -> Result<TrainSample, Error> {
     let (cap, gt) = read_capture_and_gt(dir, cfg)?;
     let views =
         (0..cap.frames.len()).map(|i| input_view(&cap, i, cfg)).collect::<Result<_, _>>()?;
     let parts = gt.parts.len();
-    let mut supervision = supervision_views(&cap, parts, &dir.join("transforms.json"))?;
+    let mut supervision =
+        supervision_views(&cap, parts, part_depths, &dir.join("transforms.json"))?;
     let extra = dir.join("supervise");
     let extra_json = extra.join("transforms.json");
     if extra_json.is_file() {
@@ -350,7 +355,7 @@ pub fn load_sample(dir: &Path, cfg: &ModelConfig) -> Result<TrainSample, Error> 
                 format!("the sample has {} states, the model {}", cap.state_count, cfg.states),
             ));
         }
-        supervision.extend(supervision_views(&cap, parts, &extra_json)?);
+        supervision.extend(supervision_views(&cap, parts, part_depths, &extra_json)?);
     }
     Ok(TrainSample {
         dir: dir.to_path_buf(),

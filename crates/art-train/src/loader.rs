@@ -40,8 +40,14 @@ pub struct Prefetcher {
 impl Prefetcher {
     /// Starts the loader over `samples`; decoded samples are kept in memory
     /// while their images ([`TrainSample::image_bytes`]) total at most
-    /// `cache_bytes` (later ones are read again each time).
-    pub fn new(samples: Vec<PathBuf>, model: ModelConfig, cache_bytes: usize) -> Self {
+    /// `cache_bytes` (later ones are read again each time); with their
+    /// per-part depth maps if `part_depths` ([`load_sample`]).
+    pub fn new(
+        samples: Vec<PathBuf>,
+        model: ModelConfig,
+        part_depths: bool,
+        cache_bytes: usize,
+    ) -> Self {
         let (req_tx, req_rx) = channel::<(usize, Vec<usize>)>();
         let (rep_tx, rep_rx) = channel::<Reply>();
         let worker = std::thread::Builder::new()
@@ -56,7 +62,7 @@ impl Prefetcher {
                             if let Some(s) = cache.get(&i) {
                                 return Ok(s.clone());
                             }
-                            let s = Arc::new(load_sample(&samples[i], &model)?);
+                            let s = Arc::new(load_sample(&samples[i], &model, part_depths)?);
                             let bytes = s.image_bytes();
                             if cached_bytes + bytes <= cache_bytes {
                                 cached_bytes += bytes;

@@ -24,8 +24,9 @@ struct RayBatch {
     /// `[P][N]` ray depth of part `k`'s surface (object units) where the
     /// ray's whole block shows part `k`, with weight 1 there and 0
     /// elsewhere ([`depth_loss`]): in part `k`'s own render where the view
-    /// has per-part depth maps and `part_depth` is on, else where part `k`
-    /// is the nearest surface of the composite's depth map.
+    /// has per-part depth maps (loaded only for runs with `part_depth`),
+    /// else where part `k` is the nearest surface of the composite's depth
+    /// map.
     depth: Vec<Vec<f32>>,
     depth_weight: Vec<Vec<f32>>,
 }
@@ -43,7 +44,6 @@ fn pick_rays(
     n: usize,
     factor: usize,
     foreground: f64,
-    part_depth: bool,
     rng: &mut ChaCha8Rng,
 ) -> Option<RayBatch> {
     let views: Vec<&SupervisionView> = sample.supervision.iter().filter(|v| v.state == t).collect();
@@ -119,9 +119,9 @@ fn pick_rays(
         }
         let nearest = block_surface(v, bx, by, factor);
         for k in 0..p {
-            let target = match (&v.part_depths, part_depth) {
-                (Some(depths), true) => block_depth(&depths[k], v, bx, by, factor),
-                _ => nearest.filter(|&(_, part)| part == k).map(|(d, _)| d),
+            let target = match &v.part_depths {
+                Some(depths) => block_depth(&depths[k], v, bx, by, factor),
+                None => nearest.filter(|&(_, part)| part == k).map(|(d, _)| d),
             };
             out.depth[k].push(target.unwrap_or(0.0));
             out.depth_weight[k].push(if target.is_some() { 1.0 } else { 0.0 });
@@ -324,15 +324,9 @@ pub(crate) fn object_losses(
     let (mut rgb_loss, mut mask_loss, mut depth_term) = (zero(), zero(), zero());
     let (mut states, mut depth_states) = (0usize, 0usize);
     for t in 0..mcfg.states {
-        let Some(batch) = pick_rays(
-            sample,
-            t,
-            cfg.rays_per_state,
-            factor,
-            cfg.foreground_rays,
-            cfg.part_depth,
-            rng,
-        ) else {
+        let Some(batch) =
+            pick_rays(sample, t, cfg.rays_per_state, factor, cfg.foreground_rays, rng)
+        else {
             continue;
         };
         let n = batch.rays.len();

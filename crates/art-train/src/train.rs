@@ -146,7 +146,8 @@ impl Trainer {
         // Seeded, under the process-wide initialisation lock.
         let net = Trainable::init(&cfg, &device)?;
         let optim = adamw(cfg.weight_decay, cfg.clip_norm);
-        let loader = Prefetcher::new(samples.clone(), cfg.model.clone(), CACHE_BYTES);
+        let loader =
+            Prefetcher::new(samples.clone(), cfg.model.clone(), cfg.part_depth, CACHE_BYTES);
         let lpips = if cfg.weights.lpips > 0.0 {
             let path = art_lpips::Lpips::default_weights_path();
             Some(art_lpips::Lpips::load(&path, &device)?)
@@ -280,7 +281,7 @@ impl Trainer {
     pub fn write_validation(&mut self) -> Result<PathBuf, TrainError> {
         if self.val_loaded.is_none() {
             let dir = self.val_sample.clone().unwrap_or_else(|| self.samples[0].clone());
-            self.val_loaded = Some(crate::data::load_sample(&dir, &self.cfg.model)?);
+            self.val_loaded = Some(crate::data::load_sample(&dir, &self.cfg.model, false)?);
         }
         let sample = self
             .val_loaded

@@ -53,7 +53,7 @@ fn run_and_score(cfg: TrainConfig, data: &Path, out: &Path) -> (Vec<StepMetrics>
     let mut log = vec![];
     t.run(&mut |m| log.push(m.clone())).expect("run");
     let dir = art_train::data::sample_dirs(data).expect("samples").remove(0);
-    let sample = art_train::data::load_sample(&dir, &t.cfg.model).expect("sample");
+    let sample = art_train::data::load_sample(&dir, &t.cfg.model, false).expect("sample");
     let psnr = art_train::val::training_view_psnr(&t.net, &sample, &t.cfg).expect("psnr");
     (log, psnr)
 }
@@ -257,7 +257,7 @@ fn extra_supervision_views_are_fitted_but_not_inputs() {
     };
     generate(&spec, dir.path(), &|_, _| {}).expect("generate");
     let sample_dir = art_train::data::sample_dirs(dir.path()).expect("samples").remove(0);
-    let s = art_train::data::load_sample(&sample_dir, &ModelConfig::tiny()).expect("sample");
+    let s = art_train::data::load_sample(&sample_dir, &ModelConfig::tiny(), false).expect("sample");
     assert_eq!(s.views.len(), 4, "the inputs are the capture's frames only");
     assert_eq!(s.supervision.len(), 4 + 6, "inputs first, then supervise/");
     for (i, v) in s.supervision.iter().enumerate() {
