@@ -6,6 +6,10 @@
 #   scripts/retrain.sh [WORK_DIR]          run (or continue) the recipe
 #   scripts/retrain.sh --save [WORK_DIR]   copy the run's state into
 #                                          weights/tiny-next/ to commit
+#   scripts/retrain.sh --restart WORK_DIR  begin the recipe again in a new
+#                                          work folder, not seeded from
+#                                          weights/tiny-next/ (the next
+#                                          --save replaces what is there)
 #
 # Stages: data; pre-training on static multi-part objects; the articulated
 # stage initialised from it (one cosine schedule over ART_STEPS steps; a
@@ -21,7 +25,9 @@
 # are replaced only when the finished run beats them on the test split.
 set -euo pipefail
 save=0
+restart=0
 if [ "${1:-}" = "--save" ]; then save=1; shift; fi
+if [ "${1:-}" = "--restart" ]; then restart=1; shift; fi
 work=${1:-runs/retrain}
 art=${ART:-target/release/art}
 next=weights/tiny-next
@@ -74,7 +80,11 @@ done
 
 resume() { if [ -f "$1/checkpoint/state.json" ]; then echo --resume; fi; }
 # A fresh work folder continues the committed run (a light checkpoint).
-if [ ! -f "$work/articulated/checkpoint/state.json" ] && [ -f "$next/resume/state.json" ]; then
+# A restart is not: it marks its folder so that running the script again
+# there continues the new run, not the committed one.
+if [ "$restart" = 1 ]; then touch "$work/.restart"; fi
+if [ ! -f "$work/.restart" ] && [ ! -f "$work/articulated/checkpoint/state.json" ] \
+  && [ -f "$next/resume/state.json" ]; then
   mkdir -p "$work/articulated/checkpoint"
   cp "$next"/resume/* "$work/articulated/checkpoint/"
   cp "$next/training-metrics.jsonl" "$work/articulated/metrics.jsonl"

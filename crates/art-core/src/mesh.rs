@@ -90,6 +90,11 @@ impl TriMesh {
         Vec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
     }
 
+    /// The corners of triangle `t`.
+    pub fn corners(&self, t: &[u32; 3]) -> [Vec3; 3] {
+        t.map(|i| self.vertex(i as usize))
+    }
+
     /// The bounding box of the vertices; `None` for an empty mesh.
     pub fn aabb(&self) -> Option<Aabb> {
         Aabb::from_points((0..self.positions.len()).map(|i| self.vertex(i)))
@@ -194,11 +199,7 @@ impl TriMesh {
         self.triangles
             .iter()
             .map(|t| {
-                let (a, b, c) = (
-                    self.vertex(t[0] as usize),
-                    self.vertex(t[1] as usize),
-                    self.vertex(t[2] as usize),
-                );
+                let [a, b, c] = self.corners(t);
                 (b - a).cross(&(c - a)).norm() * 0.5
             })
             .sum()
@@ -210,11 +211,7 @@ impl TriMesh {
         self.triangles
             .iter()
             .map(|t| {
-                let (a, b, c) = (
-                    self.vertex(t[0] as usize),
-                    self.vertex(t[1] as usize),
-                    self.vertex(t[2] as usize),
-                );
+                let [a, b, c] = self.corners(t);
                 a.dot(&b.cross(&c)) / 6.0
             })
             .sum()
@@ -284,8 +281,7 @@ mod tests {
         assert!((m.area() - 22.0).abs() < 1e-5);
         // Every face normal points away from the centre.
         for t in &m.triangles {
-            let (a, bb, c) =
-                (m.vertex(t[0] as usize), m.vertex(t[1] as usize), m.vertex(t[2] as usize));
+            let [a, bb, c] = m.corners(t);
             let n = (bb - a).cross(&(c - a));
             assert!(n.dot(&((a + bb + c) / 3.0 - b.center)) > 0.0);
         }
