@@ -157,6 +157,12 @@ pub struct EstimatedFrame {
     /// How the centre was found: `"cameras' optical axes"` (the point they
     /// pass nearest, where every mask holds it) or `"masks' centroids"`.
     pub centre_from: &'static str,
+    /// How the front was found: a face of the `"silhouettes' box"` or of
+    /// the `"hull's footprint"`, or the `"cameras' mean direction"`.
+    pub front_from: &'static str,
+    /// How the size was found: the `"silhouettes' box"` or the `"widest
+    /// silhouette"`.
+    pub size_from: &'static str,
 }
 
 /// The mask value at the pixel nearest to `(px, py)`, `None` outside.
@@ -213,42 +219,223 @@ fn nearest_to_rays(rays: &[Ray]) -> Option<Vec3> {
     a.try_inverse().map(|inv| inv * b).filter(|c| c.iter().all(|v| v.is_finite()))
 }
 
+/// A plane `normal · x = offset` that the object touches and lies below
+/// (`normal · x ≤ offset` for every point of it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TangentPlane {
+    pub normal: Vec3,
+    pub offset: f64,
+}
+
+/// The four planes through a camera's centre that touch the object where
+/// its mask ends: left and right, the vertical planes (containing `up`) at
+/// the extreme azimuths of the mask's rays; top and bottom, the planes
+/// through the camera's horizontal right axis at their extreme
+/// elevations. Each mask pixel on the silhouette's edge contributes the
+/// rays through its four corners, so the planes hold the whole pixel.
+/// `None` for an empty mask or a camera looking straight along `up`.
+pub fn silhouette_planes(
+    mask: &[f32],
+    width: usize,
+    height: usize,
+    camera: &Camera,
+    up: &Vec3,
+) -> Option<Vec<TangentPlane>> {
+    let rotation = camera.world_from_camera.rotation;
+    let forward = rotation * -Vec3::z();
+    let forward = (forward - up * forward.dot(up)).try_normalize(1e-6)?;
+    let right = forward.cross(up);
+    let on = |x: isize, y: isize| {
+        x >= 0
+            && y >= 0
+            && (x as usize) < width
+            && (y as usize) < height
+            && mask[y as usize * width + x as usize] > 0.5
+    };
+    // The extreme azimuths and elevations, and whether the pixel that gave
+    // each lies on the image's border (where the object may go on).
+    let mut ext = [
+        (f64::INFINITY, false),
+        (f64::NEG_INFINITY, false),
+        (f64::INFINITY, false),
+        (f64::NEG_INFINITY, false),
+    ];
+    let last = (width as isize - 1, height as isize - 1);
+    for y in 0..height as isize {
+        for x in 0..width as isize {
+            let edge = on(x, y) && !(on(x - 1, y) && on(x + 1, y) && on(x, y - 1) && on(x, y + 1));
+            if !edge {
+                continue;
+            }
+            let border = x == 0 || y == 0 || x == last.0 || y == last.1;
+            for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                let d = camera.ray_through(x as f64 + dx, y as f64 + dy).direction;
+                let a = d.dot(&right).atan2(d.dot(&forward));
+                let e = d.dot(up).atan2(d.dot(&forward));
+                for (k, v, lower) in [(0, a, true), (1, a, false), (2, e, true), (3, e, false)] {
+                    // Beyond the extreme so far; or level with it (a row or
+                    // column of the silhouette) away from the border.
+                    let beyond = if lower { ext[k].0 - v } else { v - ext[k].0 };
+                    if beyond > 1e-9 || (beyond > -1e-9 && ext[k].1 && !border) {
+                        ext[k] = (v, border);
+                    }
+                }
+            }
+        }
+    }
+    if !ext[0].0.is_finite() {
+        return None;
+    }
+    let o = camera.origin();
+    let toward = |a: f64, side: &Vec3| forward * a.cos() + side * a.sin();
+    let normals = [
+        // Left and right: vertical planes, outward normals ∓ (ray × up).
+        up.cross(&toward(ext[0].0, &right)),
+        toward(ext[1].0, &right).cross(up),
+        // Bottom and top: planes through the right axis.
+        toward(ext[2].0, up).cross(&right),
+        right.cross(&toward(ext[3].0, up)),
+    ];
+    Some(
+        normals
+            .into_iter()
+            .zip(ext)
+            .filter(|(_, (_, border))| !*border)
+            .map(|(normal, _)| TangentPlane { normal, offset: normal.dot(&o) })
+            .collect(),
+    )
+}
+
+/// A box standing upright: one axis along `up`, the other two turned about
+/// it by the yaw that [`fit_upright_box`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UprightBox {
+    pub centre: Vec3,
+    /// The first horizontal axis (the second is `up × axis`).
+    pub axis: Vec3,
+    /// Half-extents along `axis`, `up × axis` and `up`.
+    pub half: Vec3,
+    /// The root-mean-square distance of the planes from the box.
+    pub rms: f64,
+    /// The largest `rms` over the yaws searched over the smallest: how
+    /// sharply the planes pin the yaw down (near 1 for a ball).
+    pub contrast: f64,
+}
+
+/// The least [`UprightBox::contrast`] at which the box's faces give the
+/// front (chosen on 96 re-posed validation captures, plain and random
+/// looks; docs/experiments.md, "Estimating a capture's object frame").
+pub const MIN_BOX_CONTRAST: f64 = 3.0;
+
+/// Yaw steps of the box fit's search (per 90°: a box turned by 90° is the
+/// same box).
+const BOX_YAW_STEPS: usize = 180;
+
+/// The upright box that best touches the silhouettes' tangent planes
+/// ([`silhouette_planes`]), least squares: a box of centre `c`, axes `uᵢ`
+/// and half-extents `hᵢ` reaches `n · c + Σᵢ hᵢ |n · uᵢ|` along a normal
+/// `n` (its support function), which is linear in `c` and `h` for a fixed
+/// yaw; the yaw is searched, from the horizontal direction `start` (so that
+/// the search turns with the capture). Every view's planes pin the box from where
+/// that camera stands, so views from one side pin its far side too, which
+/// the visual hull leaves open. `None` with fewer than 6 planes or none
+/// that fit.
+pub fn fit_upright_box(planes: &[TangentPlane], up: &Vec3, start: &Vec3) -> Option<UprightBox> {
+    let e1 = (start - up * start.dot(up)).try_normalize(1e-9)?;
+    let e2 = up.cross(&e1);
+    let fits: Vec<UprightBox> = (0..BOX_YAW_STEPS)
+        .filter_map(|i| {
+            let theta = i as f64 * std::f64::consts::FRAC_PI_2 / BOX_YAW_STEPS as f64;
+            fit_upright_box_along(planes, up, &(e1 * theta.cos() + e2 * theta.sin()))
+        })
+        .collect();
+    let worst = fits.iter().map(|b| b.rms).fold(0.0, f64::max);
+    let best = fits.into_iter().min_by(|a, b| a.rms.total_cmp(&b.rms))?;
+    Some(UprightBox { contrast: worst / best.rms.max(f64::MIN_POSITIVE), ..best })
+}
+
+/// [`fit_upright_box`] with the first horizontal axis given (`axis`,
+/// perpendicular to `up`): the linear least-squares part of the fit.
+pub fn fit_upright_box_along(
+    planes: &[TangentPlane],
+    up: &Vec3,
+    axis: &Vec3,
+) -> Option<UprightBox> {
+    if planes.len() < 6 {
+        return None;
+    }
+    let u2 = up.cross(axis);
+    let a = nalgebra::DMatrix::from_fn(planes.len(), 6, |k, j| {
+        let n = planes[k].normal;
+        match j {
+            0..=2 => n[j],
+            3 => n.dot(axis).abs(),
+            4 => n.dot(&u2).abs(),
+            _ => n.dot(up).abs(),
+        }
+    });
+    let b = nalgebra::DVector::from_iterator(planes.len(), planes.iter().map(|p| p.offset));
+    let x = a.clone().svd(true, true).solve(&b, 1e-12).ok()?;
+    let rms = ((&a * &x - &b).norm_squared() / planes.len() as f64).sqrt();
+    let half = Vec3::new(x[3], x[4], x[5]);
+    (rms.is_finite() && half.iter().all(|&h| h > 0.0)).then(|| UprightBox {
+        centre: Vec3::new(x[0], x[1], x[2]),
+        axis: *axis,
+        half,
+        rms,
+        contrast: 1.0,
+    })
+}
+
 /// Estimates the object frame of a capture that is not in it (automatic
-/// normalisation): frames `(mask, width, height, camera)` of every state.
-/// It is approximate; on 48 re-posed generated test samples (3 of each of
-/// the 16 categories, 4 views × 2 states) the centre was off by 0.016 r on
-/// average (0.35 at worst; 0.043 with random looks, whose cameras aim up to
-/// 0.1 off the centre; 0.14 from the centroids alone), the radius within
-/// 0.85–1.21 r, the rotation about up 8.9° on average (34° at worst;
-/// docs/experiments.md, "Estimating a capture's object frame").
+/// normalisation): frames `(mask, width, height, camera)` of every state,
+/// and each frame's state. It is approximate; on 48 re-posed generated
+/// test samples (3 of each of the 16 categories, 4 views × 2 states) the
+/// centre was off by 0.016 r on average (0.35 at worst; 0.043 with random
+/// looks, whose cameras aim up to 0.1 off the centre; 0.14 from the
+/// centroids alone), the rotation about up 4.5° on average (34° at worst,
+/// 5 of 48 over 15°: round objects, whose silhouettes do not show their
+/// front), the size within 0.85–1.64 (docs/experiments.md, "Estimating a
+/// capture's object frame").
 ///
 /// - **Centre**: the point the cameras' optical axes pass nearest (least
 ///   squares), where every mask holds it: a capture made around an object
 ///   keeps it in view (nerfstudio centres object captures on this "focus"
 ///   too). Else the point nearest to the rays through the masks'
 ///   centroids.
-/// - **Size**: the widest silhouette over the views (the largest angle from
-///   the centre's ray to a mask pixel's, at the camera's distance), over
-///   [`SILHOUETTE_OVER_RADIUS`]. (The visual hull, below, is too large for
-///   this with views from one side only: 1.0–2.0 r on the same samples.)
 /// - **Up**: `up` when given; otherwise the direction that every camera's
 ///   image x-axis is perpendicular to (upright cameras have no roll, so
 ///   their x-axes are horizontal), signed like their image-up; the mean
 ///   image-up where the x-axes do not pin it down (all cameras at one
 ///   azimuth).
-/// - **Front**: the cameras' mean horizontal direction from the centre
-///   (captures are taken from in front), snapped to a face of the smallest
-///   rectangle around the footprint of the masks' visual hull ([`HULL_CELLS`]³
-///   voxels carved by every mask, twice) where one is within
-///   [`MAX_FACE_SNAP_DEG`]: object frames follow the faces of box-like
-///   objects.
+/// - **The silhouettes' box**: per state, the upright box that best
+///   touches the planes where the masks end ([`silhouette_planes`],
+///   [`fit_upright_box`]); of the states', the smallest (opening parts
+///   makes an object's box larger, so it is the state nearest the rest
+///   state).
+/// - **Front**: the face of that box nearest the cameras' mean horizontal
+///   direction from the centre (captures are taken from in front), where
+///   the planes pin its yaw down ([`MIN_BOX_CONTRAST`]); else that direction
+///   snapped to a face of the smallest rectangle around the footprint of
+///   the masks' visual hull ([`HULL_CELLS`]³ voxels carved by every mask,
+///   twice) where one is within [`MAX_FACE_SNAP_DEG`]. Object frames follow
+///   the faces of box-like objects.
+/// - **Size**: the box's half-diagonal; without a box, the widest
+///   silhouette over the views (the largest angle from the centre's ray to
+///   a mask pixel's, at the camera's distance) over
+///   [`SILHOUETTE_OVER_RADIUS`]. (The visual hull is too large for this
+///   with views from one side only: 1.0–2.0 r on the same samples.)
 pub fn estimate_object_frame(
     frames: &[(&[f32], usize, usize, &Camera)],
+    states: &[usize],
     radius: f64,
     up: Option<Vec3>,
 ) -> Result<EstimatedFrame, String> {
     if frames.len() < 2 {
         return Err("at least two views are needed to estimate the object frame".into());
+    }
+    if states.len() != frames.len() {
+        return Err(format!("{} frames but {} states", frames.len(), states.len()));
     }
     // The centre: where the cameras' optical axes meet, if that point lies
     // inside every mask; else the point nearest to the rays through the
@@ -318,10 +505,100 @@ pub fn estimate_object_frame(
             }
         }
     };
-    // A horizontal basis, and the footprint's best yaw.
-    let e1 = {
+    // The front's candidates: the faces of the most compact state's box
+    // where the silhouettes pin its yaw down, else those of the smallest
+    // rectangle around the hull's footprint.
+    let toward_cameras: Vec3 = frames
+        .iter()
+        .map(|f| {
+            let d = f.3.origin() - centre0;
+            (d - up * d.dot(&up)).normalize()
+        })
+        .sum();
+    let seen_from = toward_cameras.try_normalize(1e-9).unwrap_or_else(|| {
         let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
         (t - up * t.dot(&up)).normalize()
+    });
+    let fitted = most_compact_box(frames, states, &up, &seen_from);
+    let pinned = fitted.filter(|b| b.contrast >= MIN_BOX_CONTRAST);
+    let (face, snap_deg, mut front_from) = match &pinned {
+        // The nearest of four faces 90° apart is always within 45°.
+        Some(b) => (b.axis, 45.0, "silhouettes' box"),
+        None => (footprint_face(&hull, &up), MAX_FACE_SNAP_DEG, "hull's footprint"),
+    };
+    let faces = [face, up.cross(&face), -face, -up.cross(&face)];
+    // The front: the face nearest the cameras' mean direction, where one is
+    // within `snap_deg` of it; else that direction itself (a round
+    // footprint has no faces to snap to).
+    let nearest_face = faces
+        .into_iter()
+        .max_by(|a, b| a.dot(&seen_from).total_cmp(&b.dot(&seen_from)))
+        .unwrap_or(face);
+    let front = if nearest_face.dot(&seen_from) >= snap_deg.to_radians().cos() - 1e-12 {
+        nearest_face
+    } else {
+        front_from = "cameras' mean direction";
+        seen_from
+    };
+    // Object axes in the capture: Z up, Y away from the front.
+    let (z, y) = (up, -front);
+    let x = y.cross(&z);
+    let rotation =
+        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    // The size: the box's half-diagonal, the rest-state sphere's radius of
+    // a box-like object (and closer on round ones than the larger
+    // horizontal half-extent: docs/experiments.md); without a box, the
+    // widest silhouette.
+    let (size, size_from) = match &fitted {
+        Some(b) => (b.half.norm(), "silhouettes' box"),
+        None => (widest_silhouette(frames, &centre0) / SILHOUETTE_OVER_RADIUS, "widest silhouette"),
+    };
+    if size <= 0.0 {
+        return Err("the masks have no extent".into());
+    }
+    let (translation, scale) = (centre0, size / radius);
+    Ok(EstimatedFrame {
+        capture_from_object: Similarity { rotation, translation, scale },
+        hull_voxels: hull.len(),
+        up_from,
+        centre_from,
+        front_from,
+        size_from,
+    })
+}
+
+/// The upright box ([`fit_upright_box`]) of the state whose box is the
+/// smallest: the state nearest the rest state, as opening a part makes an
+/// object's box larger. `None` where no state's silhouettes fit a box.
+fn most_compact_box(
+    frames: &[(&[f32], usize, usize, &Camera)],
+    states: &[usize],
+    up: &Vec3,
+    start: &Vec3,
+) -> Option<UprightBox> {
+    let mut ids = states.to_vec();
+    ids.sort_unstable();
+    ids.dedup();
+    ids.into_iter()
+        .filter_map(|t| {
+            let planes: Vec<TangentPlane> = frames
+                .iter()
+                .zip(states)
+                .filter(|&(_, &s)| s == t)
+                .filter_map(|(&(m, w, h, c), _)| silhouette_planes(m, w, h, c, up))
+                .flatten()
+                .collect();
+            fit_upright_box(&planes, up, start)
+        })
+        .min_by(|a, b| a.half.product().total_cmp(&b.half.product()))
+}
+
+/// The first axis of the smallest rectangle around the visual hull's
+/// footprint on the plane perpendicular to `up`.
+fn footprint_face(hull: &[Vec3], up: &Vec3) -> Vec3 {
+    let e1 = {
+        let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+        (t - up * t.dot(up)).normalize()
     };
     let e2 = up.cross(&e1);
     let flat: Vec<(f64, f64)> = hull.iter().map(|p| (p.dot(&e1), p.dot(&e2))).collect();
@@ -341,39 +618,16 @@ pub fn estimate_object_frame(
         .map(|i| i as f64 * std::f64::consts::FRAC_PI_2 / YAW_STEPS as f64)
         .min_by(|a, b| area(*a).total_cmp(&area(*b)))
         .unwrap_or(0.0);
-    let face = e1 * theta.cos() + e2 * theta.sin();
-    let faces = [face, up.cross(&face), -face, -up.cross(&face)];
-    let toward_cameras: Vec3 = frames
-        .iter()
-        .map(|f| {
-            let d = f.3.origin() - centre0;
-            (d - up * d.dot(&up)).normalize()
-        })
-        .sum();
-    // The front: the footprint's face nearest the cameras' mean direction,
-    // where one is within `MAX_FACE_SNAP_DEG` of it; else that direction
-    // itself (a round footprint has no faces to snap to).
-    let seen_from = toward_cameras.try_normalize(1e-9).unwrap_or(face);
-    let nearest_face = faces
-        .into_iter()
-        .max_by(|a, b| a.dot(&seen_from).total_cmp(&b.dot(&seen_from)))
-        .unwrap_or(face);
-    let front = if nearest_face.dot(&seen_from) >= MAX_FACE_SNAP_DEG.to_radians().cos() {
-        nearest_face
-    } else {
-        seen_from
-    };
-    // Object axes in the capture: Z up, Y away from the front.
-    let (z, y) = (up, -front);
-    let x = y.cross(&z);
-    let rotation =
-        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
-    // The size: the largest angle between the ray to the centre and a mask
-    // pixel's ray, as a distance at the camera's range.
-    let silhouette = frames
+    e1 * theta.cos() + e2 * theta.sin()
+}
+
+/// The widest silhouette over the views: the largest angle between the ray
+/// to `centre` and a mask pixel's ray, as a distance at the camera's range.
+fn widest_silhouette(frames: &[(&[f32], usize, usize, &Camera)], centre: &Vec3) -> f64 {
+    frames
         .iter()
         .map(|&(mask, w, h, cam)| {
-            let to = (centre0 - cam.origin()).normalize();
+            let to = (centre - cam.origin()).normalize();
             let mut widest: f64 = 0.0;
             for (i, &m) in mask.iter().enumerate().take(w * h) {
                 if m > 0.5 {
@@ -381,22 +635,9 @@ pub fn estimate_object_frame(
                     widest = widest.max(d.dot(&to).clamp(-1.0, 1.0).acos());
                 }
             }
-            (centre0 - cam.origin()).norm() * widest.min(std::f64::consts::FRAC_PI_2).sin()
+            (centre - cam.origin()).norm() * widest.min(std::f64::consts::FRAC_PI_2).sin()
         })
-        .fold(0.0, f64::max);
-    if silhouette <= 0.0 {
-        return Err("the masks have no extent".into());
-    }
-    Ok(EstimatedFrame {
-        capture_from_object: Similarity {
-            rotation,
-            translation: centre0,
-            scale: silhouette / SILHOUETTE_OVER_RADIUS / radius,
-        },
-        hull_voxels: hull.len(),
-        up_from,
-        centre_from,
-    })
+        .fold(0.0, f64::max)
 }
 
 #[cfg(test)]
@@ -475,6 +716,106 @@ mod tests {
         assert!(e.frame.is_none() && e.message.contains("not upright"), "{}", e.message);
     }
 
+    /// The mask a camera sees of an upright box (centre, first horizontal
+    /// axis, half-extents along it, `Z × axis` and `Z`): slab test.
+    fn box_mask(camera: &Camera, centre: Vec3, axis: Vec3, half: Vec3) -> Vec<f32> {
+        let (w, h) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
+        let axes = [axis, Vec3::z().cross(&axis), Vec3::z()];
+        (0..w * h)
+            .map(|i| {
+                let ray = camera.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                let (mut near, mut far) = (0.0f64, f64::INFINITY);
+                for k in 0..3 {
+                    let (o, d) = ((ray.origin - centre).dot(&axes[k]), ray.direction.dot(&axes[k]));
+                    let (t0, t1) = ((-half[k] - o) / d, (half[k] - o) / d);
+                    near = near.max(t0.min(t1));
+                    far = far.min(t0.max(t1));
+                }
+                if near <= far {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// The silhouettes of an upright box, seen from one side only (its
+    /// back never in view), give back its yaw, centre and size.
+    #[test]
+    fn an_upright_box_is_fitted_to_its_silhouettes_tangent_planes() {
+        let yaw: f64 = 20f64.to_radians();
+        let axis = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
+        let (centre, half) = (Vec3::new(0.1, -0.2, 0.05), Vec3::new(0.5, 0.3, 0.7));
+        let k = Intrinsics::from_fov(128, 128, 0.9);
+        let mut planes = vec![];
+        for (az, el) in [(-60.0f64, 10.0f64), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)] {
+            let (az, el) = (az.to_radians(), el.to_radians());
+            let eye = centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
+            let cam = Camera::look_at(k, eye, centre);
+            let mask = box_mask(&cam, centre, axis, half);
+            let p = silhouette_planes(&mask, 128, 128, &cam, &Vec3::z()).expect("planes");
+            assert_eq!(p.len(), 4, "the box is inside every image");
+            planes.extend(p);
+        }
+        let fit = fit_upright_box(&planes, &Vec3::z(), &Vec3::x()).expect("fit");
+        // The yaw modulo 90° (the fit's axis may be the box's second one).
+        let off = fit.axis.dot(&axis).abs().min(1.0).acos().to_degrees();
+        assert!(off.min(90.0 - off) < 1.0, "yaw off by {off:.2}°");
+        assert!((fit.centre - centre).norm() < 0.02, "centre {:?}", fit.centre);
+        let mut got = [fit.half.x, fit.half.y];
+        if off > 45.0 {
+            got.swap(0, 1);
+        }
+        for (g, want) in got.iter().chain([fit.half.z].iter()).zip(half.iter()) {
+            assert!((g - want).abs() < 0.02, "half-extents {:?}, want {half:?}", fit.half);
+        }
+        assert!(fit.contrast > 5.0, "the yaw is pinned down: contrast {}", fit.contrast);
+        // The whole estimate: the box's faces give the front (the one
+        // nearest the cameras, here the box's −axis₂ face), its
+        // half-diagonal the size.
+        let cams: Vec<Camera> = [(-60.0f64, 10.0f64), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)]
+            .iter()
+            .map(|&(az, el)| {
+                let (az, el): (f64, f64) = (az.to_radians(), el.to_radians());
+                let eye =
+                    centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
+                Camera::look_at(k, eye, centre)
+            })
+            .collect();
+        let masks: Vec<Vec<f32>> = cams.iter().map(|c| box_mask(c, centre, axis, half)).collect();
+        let frames: Vec<(&[f32], usize, usize, &Camera)> =
+            masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 128, 128, c)).collect();
+        let est = estimate_object_frame(&frames, &[0; 4], 1.0, None).expect("estimate");
+        assert_eq!((est.front_from, est.size_from), ("silhouettes' box", "silhouettes' box"));
+        let s = est.capture_from_object;
+        let front = s.rotation * -Vec3::y();
+        let want = -Vec3::z().cross(&axis);
+        assert!(front.dot(&want) > 1f64.to_radians().cos(), "front {front:?}, want {want:?}");
+        assert!((s.scale / half.norm() - 1.0).abs() < 0.02, "size {} for {}", s.scale, half.norm());
+    }
+
+    /// A silhouette cut by the image's border gives no plane on that side:
+    /// the object may go on beyond it.
+    #[test]
+    fn a_silhouette_cut_by_the_border_has_no_plane_there() {
+        let cam = Camera::look_at(
+            Intrinsics::from_fov(64, 64, 0.8),
+            Vec3::new(0.0, -3.0, 0.0),
+            Vec3::zeros(),
+        );
+        let inside: Vec<f32> = (0..64 * 64)
+            .map(|i| f32::from((10..30).contains(&(i % 64)) && (20..40).contains(&(i / 64))))
+            .collect();
+        assert_eq!(silhouette_planes(&inside, 64, 64, &cam, &Vec3::z()).map(|p| p.len()), Some(4));
+        let cut: Vec<f32> =
+            (0..64 * 64).map(|i| f32::from(i % 64 < 20 && (20..40).contains(&(i / 64)))).collect();
+        let planes = silhouette_planes(&cut, 64, 64, &cam, &Vec3::z()).expect("planes");
+        assert_eq!(planes.len(), 3);
+        // The left plane (outward normal towards −X) is the one missing.
+        assert!(planes.iter().all(|p| p.normal.x > -0.5), "{planes:?}");
+    }
+
     /// A ball: the estimate finds its centre and size, and the cameras' up;
     /// the same cameras moved, scaled and turned give the same estimate
     /// carried along (the estimate commutes with a change of frame).
@@ -484,11 +825,14 @@ mod tests {
         let masks: Vec<Vec<f32>> = cams.iter().map(|c| ball_mask(c, Vec3::zeros(), 0.8)).collect();
         let frames: Vec<(&[f32], usize, usize, &Camera)> =
             masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
-        let est = estimate_object_frame(&frames, 1.0, None).expect("estimate");
+        let est = estimate_object_frame(&frames, &[0, 0, 1], 1.0, None).expect("estimate");
         let s = est.capture_from_object;
         assert!(s.translation.norm() < 0.02, "centre {:?}", s.translation);
-        // A ball's silhouette is its radius exactly.
-        assert!((s.scale * SILHOUETTE_OVER_RADIUS - 0.8).abs() < 0.02, "radius {}", s.scale);
+        // A ball's box (from the two views of state 0) is its cube, whose
+        // half-diagonal reaches past the ball, up to √3 times its radius:
+        // the size is made for box-like objects.
+        assert_eq!(est.size_from, "silhouettes' box");
+        assert!(s.scale > 0.8 && s.scale < 0.8 * 3f64.sqrt(), "radius {}", s.scale);
         assert!((s.rotation * Vec3::z() - Vec3::z()).norm() < 1e-6, "up");
         assert_eq!(est.up_from, "cameras");
         let moved = Similarity {
@@ -502,7 +846,9 @@ mod tests {
             .collect();
         let frames2: Vec<(&[f32], usize, usize, &Camera)> =
             masks.iter().zip(&cams2).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
-        let s2 = estimate_object_frame(&frames2, 1.0, None).expect("estimate").capture_from_object;
+        let s2 = estimate_object_frame(&frames2, &[0, 0, 1], 1.0, None)
+            .expect("estimate")
+            .capture_from_object;
         let want = moved.compose(&s);
         assert!((s2.translation - want.translation).norm() < 1e-6 * 9.0, "centre");
         assert!((s2.scale - want.scale).abs() < 1e-6 * 9.0, "scale");
@@ -526,7 +872,7 @@ mod tests {
             let masks: Vec<Vec<f32>> = cams.iter().map(|c| ball_mask(c, ball, 0.6)).collect();
             let frames: Vec<(&[f32], usize, usize, &Camera)> =
                 masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 64, 64, c)).collect();
-            estimate_object_frame(&frames, 1.0, None).expect("estimate")
+            estimate_object_frame(&frames, &[0, 0, 1], 1.0, None).expect("estimate")
         };
         let est = estimate(aim);
         assert_eq!(est.centre_from, "cameras' optical axes");

@@ -324,6 +324,7 @@ fn borrow(f: &[OwnedFrame]) -> Vec<(&[f32], usize, usize, &art_core::camera::Cam
 /// field when it is not and may not be normalised, or cannot be.
 fn object_frame(
     images: &[(art_core::formats::capture::FrameImage, art_core::camera::Camera)],
+    states: &[usize],
     json: &Path,
     radius: f64,
     opts: &ReconOptions,
@@ -360,13 +361,14 @@ fn object_frame(
         (Normalise::Auto, Err(off)) => off.message,
         (Normalise::Always, _) => "--normalise always".to_string(),
     };
-    let estimated = estimate_object_frame(&borrow(&frames), radius, opts.up).map_err(|m| {
-        art_core::Error::field(
-            json,
-            "frames[].transform_matrix",
-            format!("cannot estimate the object frame: {m}"),
-        )
-    })?;
+    let estimated =
+        estimate_object_frame(&borrow(&frames), states, radius, opts.up).map_err(|m| {
+            art_core::Error::field(
+                json,
+                "frames[].transform_matrix",
+                format!("cannot estimate the object frame: {m}"),
+            )
+        })?;
     let s = estimated.capture_from_object;
     let moved: Vec<art_core::camera::Camera> = cameras
         .iter()
@@ -384,21 +386,27 @@ fn object_frame(
         .into());
     }
     let up = s.rotation * art_core::Vec3::z();
+    let front = s.rotation * -art_core::Vec3::y();
     warnings.push(format!(
-        "the capture is not in the object frame ({}); estimated it from the masks' visual hull \
-         ({} voxels): centre ({:.3}, {:.3}, {:.3}) from the {}, radius {:.3}, up ({:.2}, {:.2}, \
-         {:.2}) from the {}; parts.json records it as capture_from_object",
+        "the capture is not in the object frame ({}); estimated it from the masks and cameras: \
+         centre ({:.3}, {:.3}, {:.3}) from the {}, radius {:.3} from the {}, up ({:.2}, {:.2}, \
+         {:.2}) from the {}, front ({:.2}, {:.2}, {:.2}) from the {}; parts.json records it as \
+         capture_from_object",
         why.split(';').next().unwrap_or(&why),
-        estimated.hull_voxels,
         s.translation.x,
         s.translation.y,
         s.translation.z,
         estimated.centre_from,
         s.scale * radius,
+        estimated.size_from,
         up.x,
         up.y,
         up.z,
         estimated.up_from,
+        front.x,
+        front.y,
+        front.z,
+        estimated.front_from,
     ));
     Ok(Some(s))
 }
@@ -520,7 +528,9 @@ pub fn reconstruct(
     // A capture whose cameras are not in the object frame is normalised
     // (or, with `Normalise::Never`, refused) before the network answers it
     // with a flat or distorted object.
-    let capture_from_object = object_frame(&images, &json, cfg.radius, opts, &mut warnings)?;
+    let states: Vec<usize> = cap.frames.iter().map(|f| f.state).collect();
+    let capture_from_object =
+        object_frame(&images, &states, &json, cfg.radius, opts, &mut warnings)?;
     if let Some(s) = &capture_from_object {
         let object_from_capture = s.inverse();
         for (_, camera) in &mut images {
