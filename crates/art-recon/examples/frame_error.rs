@@ -25,11 +25,11 @@ fn main() -> Result<()> {
         .collect();
     dirs.sort();
     let (mut rot, mut centre, mut scale) = (vec![], vec![], vec![]);
-    println!("{:<32} {:>8} {:>8} {:>7}", "sample", "rot °", "centre r", "scale");
+    println!("{:<32} {:>8} {:>8} {:>7}  front from", "sample", "rot °", "centre r", "scale");
     for dir in &dirs {
-        let (r, c, s) = sample_error(dir).with_context(|| format!("{}", dir.display()))?;
+        let (r, c, s, from) = sample_error(dir).with_context(|| format!("{}", dir.display()))?;
         let name = dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-        println!("{name:<32} {r:>8.2} {c:>8.3} {s:>7.3}");
+        println!("{name:<32} {r:>8.2} {c:>8.3} {s:>7.3}  {from}");
         rot.push(r);
         centre.push(c);
         scale.push(s);
@@ -52,8 +52,9 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// (rotation error in degrees, centre error in object radii, scale ratio).
-fn sample_error(dir: &Path) -> Result<(f64, f64, f64)> {
+/// (rotation error in degrees, centre error in object radii, scale ratio,
+/// where the front came from).
+fn sample_error(dir: &Path) -> Result<(f64, f64, f64, &'static str)> {
     let gt = read_parts_json(&dir.join("gt").join("parts.json"), false)?;
     let truth = gt.capture_from_object.context("gt/parts.json has no capture_from_object")?;
     let cap = Capture::read(dir)?;
@@ -65,10 +66,10 @@ fn sample_error(dir: &Path) -> Result<(f64, f64, f64)> {
     }
     let states: Vec<usize> = cap.frames.iter().map(|f| f.state).collect();
     let frames: Vec<_> = owned.iter().map(|(m, w, h, c)| (m.as_slice(), *w, *h, c)).collect();
-    let est = estimate_object_frame(&frames, &states, gt.radius, None)
-        .map_err(|m| anyhow::anyhow!(m))?
-        .capture_from_object;
+    let estimated =
+        estimate_object_frame(&frames, &states, gt.radius, None).map_err(|m| anyhow::anyhow!(m))?;
+    let est = estimated.capture_from_object;
     let rot = (truth.rotation.inverse() * est.rotation).angle().to_degrees();
     let centre = (est.translation - truth.translation).norm() / (truth.scale * gt.radius);
-    Ok((rot, centre, est.scale / truth.scale))
+    Ok((rot, centre, est.scale / truth.scale, estimated.front_from))
 }
