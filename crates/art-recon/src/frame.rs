@@ -149,8 +149,6 @@ pub const SILHOUETTE_OVER_RADIUS: f64 = 1.15;
 pub struct EstimatedFrame {
     /// A point `x` of the object frame is `s·R·x + t` in the capture.
     pub capture_from_object: Similarity,
-    /// Voxels of the visual hull (at the final pass's resolution).
-    pub hull_voxels: usize,
     /// How "up" was found: `"given"`, `"cameras"` (the direction every
     /// camera's image x-axis is perpendicular to) or `"mean camera up"`.
     pub up_from: &'static str,
@@ -515,26 +513,26 @@ pub fn estimate_object_frame(
             (d - up * d.dot(&up)).normalize()
         })
         .sum();
-    let seen_from = toward_cameras.try_normalize(1e-9).unwrap_or_else(|| {
-        let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-        (t - up * t.dot(&up)).normalize()
-    });
+    let seen_from = toward_cameras.try_normalize(1e-9).unwrap_or_else(|| any_horizontal(&up));
     let fitted = most_compact_box(frames, states, &up, &seen_from);
     let pinned = fitted.filter(|b| b.contrast >= MIN_BOX_CONTRAST);
-    let (face, snap_deg, mut front_from) = match &pinned {
-        // The nearest of four faces 90° apart is always within 45°.
-        Some(b) => (b.axis, 45.0, "silhouettes' box"),
-        None => (footprint_face(&hull, &up), MAX_FACE_SNAP_DEG, "hull's footprint"),
+    // The box's faces are always taken; the footprint's only within
+    // `MAX_FACE_SNAP_DEG` (as cosines).
+    let (face, min_cos, mut front_from) = match &pinned {
+        Some(b) => (b.axis, -1.0, "silhouettes' box"),
+        None => {
+            (footprint_face(&hull, &up), MAX_FACE_SNAP_DEG.to_radians().cos(), "hull's footprint")
+        }
     };
     let faces = [face, up.cross(&face), -face, -up.cross(&face)];
     // The front: the face nearest the cameras' mean direction, where one is
-    // within `snap_deg` of it; else that direction itself (a round
-    // footprint has no faces to snap to).
+    // near enough; else that direction itself (a round footprint has no
+    // faces to snap to).
     let nearest_face = faces
         .into_iter()
         .max_by(|a, b| a.dot(&seen_from).total_cmp(&b.dot(&seen_from)))
         .unwrap_or(face);
-    let front = if nearest_face.dot(&seen_from) >= snap_deg.to_radians().cos() - 1e-12 {
+    let front = if nearest_face.dot(&seen_from) >= min_cos {
         nearest_face
     } else {
         front_from = "cameras' mean direction";
@@ -559,7 +557,6 @@ pub fn estimate_object_frame(
     let (translation, scale) = (centre0, size / radius);
     Ok(EstimatedFrame {
         capture_from_object: Similarity { rotation, translation, scale },
-        hull_voxels: hull.len(),
         up_from,
         centre_from,
         front_from,
@@ -596,10 +593,7 @@ fn most_compact_box(
 /// The first axis of the smallest rectangle around the visual hull's
 /// footprint on the plane perpendicular to `up`.
 fn footprint_face(hull: &[Vec3], up: &Vec3) -> Vec3 {
-    let e1 = {
-        let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-        (t - up * t.dot(up)).normalize()
-    };
+    let e1 = any_horizontal(up);
     let e2 = up.cross(&e1);
     let flat: Vec<(f64, f64)> = hull.iter().map(|p| (p.dot(&e1), p.dot(&e2))).collect();
     let area = |theta: f64| {
@@ -619,6 +613,12 @@ fn footprint_face(hull: &[Vec3], up: &Vec3) -> Vec3 {
         .min_by(|a, b| area(*a).total_cmp(&area(*b)))
         .unwrap_or(0.0);
     e1 * theta.cos() + e2 * theta.sin()
+}
+
+/// A unit vector perpendicular to `up` (a unit vector).
+fn any_horizontal(up: &Vec3) -> Vec3 {
+    let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+    (t - up * t.dot(up)).normalize()
 }
 
 /// The widest silhouette over the views: the largest angle between the ray
