@@ -9,8 +9,9 @@
 //!   reconstruction's `field.safetensors` posed at each state) against the
 //!   novel views: PSNR, LPIPS and mask IoU (opacity > 0.5 against the
 //!   view's object mask);
-//! - the extracted meshes: FORMATS.md's Chamfer distance (and the mesh
-//!   render's PSNR) through `art-eval`;
+//! - the extracted meshes, as `art reconstruct` extracts them on its
+//!   defaults (96 cells, the triangle budget): FORMATS.md's Chamfer
+//!   distance (and the mesh render's PSNR) through `art-eval`;
 //! - the wall time of training.
 //!
 //! "Capability before tuning": if this does not fit, nothing downstream can.
@@ -275,12 +276,8 @@ pub fn score_object(
     let name = sample.file_name().map_or("sample".into(), |n| n.to_string_lossy().to_string());
     let out = recon_root.join(&name);
     let recon_err = |e: String| OverfitError::Recon { path: sample.to_path_buf(), message: e };
-    let rec = art_recon::reconstruct(
-        sample,
-        weights,
-        &ReconOptions { mesh_res: 64, ..Default::default() },
-    )
-    .map_err(|e| recon_err(e.to_string()))?;
+    let rec = art_recon::reconstruct(sample, weights, &ReconOptions::default())
+        .map_err(|e| recon_err(e.to_string()))?;
     art_recon::write_reconstruction(&rec, weights, &out, std::time::Instant::now())
         .map_err(|e| recon_err(e.to_string()))?;
     let eval_err = |e: String| OverfitError::Eval { path: sample.to_path_buf(), message: e };
