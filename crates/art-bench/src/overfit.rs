@@ -10,8 +10,9 @@
 //!   novel views: PSNR, LPIPS and mask IoU (opacity > 0.5 against the
 //!   view's object mask);
 //! - the extracted meshes, as `art reconstruct` extracts them on its
-//!   defaults (96 cells, the triangle budget): FORMATS.md's Chamfer
-//!   distance (and the mesh render's PSNR) through `art-eval`;
+//!   defaults (`ReconOptions::default()`: its cells and triangle budget):
+//!   FORMATS.md's Chamfer distance (and the mesh render's PSNR) through
+//!   `art-eval`;
 //! - the wall time of training.
 //!
 //! "Capability before tuning": if this does not fit, nothing downstream can.
