@@ -290,6 +290,12 @@ fn a_failed_train_leaves_no_run_and_resume_needs_a_run() {
     );
     assert!(err.contains("nope.safetensors"), "{err}");
     assert!(!d.join("run").exists(), "a failed run leaves no folder");
+    // The free-space term is taken where each part's own depth is known.
+    let args =
+        ["train", "--data", "g", "--steps", "2", "--loss-weights", "free_space=1", "-o", "run"];
+    let err = fails(d, &args);
+    assert!(err.contains("free_space") && err.contains("--part-depth"), "{err}");
+    assert!(!d.join("run").exists());
     // A session's share that ends before the first step writes nothing, so
     // the same command starts the run later.
     let printed = ok(d, &["train", "--data", "g", "--steps", "2", "--stop-at", "0", "-o", "run"]);

@@ -11,6 +11,10 @@ use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamWConfig, ModuleOptimizer};
 use serde::{Deserialize, Serialize};
 
+fn default_free_space_margin() -> f64 {
+    0.05
+}
+
 fn default_lpips_crop() -> usize {
     32
 }
@@ -48,6 +52,12 @@ pub struct TrainConfig {
     /// a little worse (−0.5 dB; docs/experiments.md, "Per-part depth").
     #[serde(default)]
     pub part_depth: bool,
+    /// How far in front of each part's nearest known surface around a ray
+    /// the free-space term (`weights.free_space`) begins, in object units
+    /// (0.05: 0.02 cost the fit 1.4 dB on novel views; docs/experiments.md,
+    /// "Free space").
+    #[serde(default = "default_free_space_margin")]
+    pub free_space_margin: f64,
     /// Uniform samples (strata) per part along each ray.
     pub samples_per_part: usize,
     /// Importance samples per part along each ray, beyond the paper
@@ -102,6 +112,7 @@ impl TrainConfig {
             rays_per_state: 512,
             foreground_rays: 0.8,
             part_depth: false,
+            free_space_margin: default_free_space_margin(),
             samples_per_part: 32,
             importance_samples: 32,
             lr: 4e-4,

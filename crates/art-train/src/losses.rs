@@ -52,6 +52,11 @@ pub struct LossWeights {
     /// (off) in configurations written before it existed.
     #[serde(default)]
     pub depth: f64,
+    /// Free-space term on the samples in front of each part's known surface
+    /// (0: off; beyond the paper, docs/experiments.md, "Free space"; see
+    /// `step::free_space_loss`).
+    #[serde(default)]
+    pub free_space: f64,
 }
 
 fn one() -> f64 {
@@ -60,7 +65,8 @@ fn one() -> f64 {
 
 impl LossWeights {
     /// Sets one weight by name (`rgb`, `mask`, `lpips`, `motion`, `bbox`, `giou`,
-    /// `axis`, `pivot`, `dynamics`, `existence`, `limit`, `eikonal`, `depth`).
+    /// `axis`, `pivot`, `dynamics`, `existence`, `limit`, `eikonal`, `depth`,
+    /// `free_space`).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), String> {
         if !value.is_finite() || value < 0.0 {
             return Err(format!("loss weight `{name}`: {value} is not a finite value ≥ 0"));
@@ -79,6 +85,7 @@ impl LossWeights {
             "limit" => &mut self.limit,
             "eikonal" => &mut self.eikonal,
             "depth" => &mut self.depth,
+            "free_space" => &mut self.free_space,
             other => return Err(format!("unknown loss weight `{other}`")),
         };
         *slot = value;
@@ -102,6 +109,7 @@ impl Default for LossWeights {
             limit: 1.0,
             eikonal: 0.1,
             depth: 0.3,
+            free_space: 0.0,
         }
     }
 }

@@ -37,6 +37,9 @@ pub struct StepMetrics {
     /// Depth term (0 when its weight is 0 or no view has a depth map).
     #[serde(default)]
     pub depth: f32,
+    /// Free-space term (0 when its weight is 0 or before it starts).
+    #[serde(default)]
+    pub free_space: f32,
     /// Per-part LPIPS of the step's crop (0 when the loss is off).
     #[serde(default)]
     pub lpips: f32,
@@ -105,7 +108,7 @@ pub fn articulation_error(out: &art_model::ModelOutput, sample: &TrainSample) ->
 impl StepMetrics {
     /// The per-object values that a batch averages, in one list (so adding a
     /// metric means adding it here once).
-    fn averaged_mut(&mut self) -> [&mut f32; 16] {
+    fn averaged_mut(&mut self) -> [&mut f32; 17] {
         [
             &mut self.loss,
             &mut self.rgb,
@@ -120,6 +123,7 @@ impl StepMetrics {
             &mut self.limit,
             &mut self.eikonal,
             &mut self.depth,
+            &mut self.free_space,
             &mut self.lpips,
             &mut self.psnr,
             &mut self.articulation_error,

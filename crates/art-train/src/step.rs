@@ -1,7 +1,8 @@
 //! One optimisation step's losses for one object (paper Sec. 3.4): random
 //! rays of every state (a share drawn on the object) rendered per part
-//! against the per-part images, an LPIPS crop, the eikonal term, the
-//! articulation and existence losses, and the step's metrics.
+//! against the per-part images, an LPIPS crop, the eikonal, depth and
+//! free-space terms, the articulation and existence losses, and the step's
+//! metrics.
 
 use crate::config::{Stage, TrainConfig};
 use crate::data::{joint_kinds, SupervisionView, TrainSample};
@@ -11,6 +12,7 @@ use crate::metrics::{articulation_error, StepMetrics, StepSplit};
 use crate::trainable::Trainable;
 use art_render::field::{EIKONAL_POINTS, EIKONAL_STEP};
 use art_render::{render, Parts, Rays, RenderOptions};
+use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -29,6 +31,10 @@ struct RayBatch {
     /// map.
     depth: Vec<Vec<f32>>,
     depth_weight: Vec<Vec<f32>>,
+    /// `[P][N]` the nearest ray depth of part `k` around the ray
+    /// ([`BlockDepth::least_around`]), 0 where unknown (no per-part depth maps, or
+    /// the block not filled by the part).
+    free: Vec<Vec<f32>>,
 }
 
 /// Random rays of state `t`: `n` (view, pixel) picks among the state's
@@ -86,6 +92,7 @@ fn pick_rays(
         alpha: vec![Vec::with_capacity(n); p],
         depth: vec![Vec::with_capacity(n); p],
         depth_weight: vec![Vec::with_capacity(n); p],
+        free: vec![Vec::with_capacity(n); p],
     };
     for i in 0..n {
         let (v, bx, by) = if i < n_fg {
@@ -119,27 +126,42 @@ fn pick_rays(
         }
         let nearest = block_surface(v, bx, by, factor);
         for k in 0..p {
-            let target = match &v.part_depths {
-                Some(depths) => block_depth(&depths[k], v, bx, by, factor),
+            let own = v.part_depths.as_ref().map(|d| block_depth(&d[k], v, bx, by, factor));
+            let target = match own {
+                Some(own) => own.map(|b| b.mean),
                 None => nearest.filter(|&(_, part)| part == k).map(|(d, _)| d),
             };
             out.depth[k].push(target.unwrap_or(0.0));
             out.depth_weight[k].push(if target.is_some() { 1.0 } else { 0.0 });
+            out.free[k].push(own.flatten().map_or(0.0, |b| b.least_around));
         }
     }
     Some(out)
 }
 
-/// The mean of one part's depth map `depth` (0 = not hit) over block (`bx`,
-/// `by`) of `factor × factor` pixels of `v`, where the part is hit at every
-/// pixel of the block inside the image.
+/// One part's depth over one block of its own depth map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BlockDepth {
+    /// The mean over the block: the depth term's target.
+    mean: f32,
+    /// The least over the block and a ring of one pixel around it (pixels
+    /// where the part is not hit do not count): every point of the block's
+    /// centre ray nearer than it lies outside the part, and so does the
+    /// cone of rays through the ring up to that depth (the free-space
+    /// term's limit).
+    least_around: f32,
+}
+
+/// Part depth map `depth` (0 = not hit) over block (`bx`, `by`) of `factor
+/// × factor` pixels of `v`, where the part is hit at every pixel of the
+/// block inside the image.
 fn block_depth(
     depth: &[f32],
     v: &SupervisionView,
     bx: usize,
     by: usize,
     factor: usize,
-) -> Option<f32> {
+) -> Option<BlockDepth> {
     let (mut sum, mut count) = (0.0f32, 0usize);
     for dy in 0..factor {
         for dx in 0..factor {
@@ -155,7 +177,21 @@ fn block_depth(
             count += 1;
         }
     }
-    (count > 0).then(|| sum / count as f32)
+    if count == 0 {
+        return None;
+    }
+    let (x0, y0) = ((bx * factor).saturating_sub(1), (by * factor).saturating_sub(1));
+    let (x1, y1) = (((bx + 1) * factor + 1).min(v.width), ((by + 1) * factor + 1).min(v.height));
+    let mut least_around = f32::INFINITY;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let d = depth[y * v.width + x];
+            if d > 0.0 {
+                least_around = least_around.min(d);
+            }
+        }
+    }
+    Some(BlockDepth { mean: sum / count as f32, least_around })
 }
 
 /// The mean ray depth and the part of block (`bx`, `by`) of `factor ×
@@ -209,6 +245,38 @@ fn depth_loss(
     };
     let residual = depth - opacity * flat(target);
     Some((residual.powf_scalar(2.0) * flat(weight)).sum().reshape([1]) / total as f64)
+}
+
+/// The free-space term (beyond the paper): per part, on the rays where
+/// its nearest surface around the ray is known (`limit > 0`,
+/// [`BlockDepth::least_around`]), every sample
+/// `i` nearer than `limit − margin` lies outside the part, so its signed
+/// distance `sᵢ` should not be negative: `Σᵢ max(0, −sᵢ)`, a constant pull
+/// that carves a filled cavity where the density, and so the colour and
+/// depth terms, have no gradient left. The margin leaves the surface's
+/// neighbourhood to those terms (docs/experiments.md, "Free space").
+/// Summed over the samples, mean over the rays with a limit; `None`
+/// without any.
+fn free_space_loss(
+    sdf: Tensor<3>,
+    t: Tensor<3>,
+    hit: Tensor<2>,
+    limit: &[Vec<f32>],
+    margin: f32,
+    device: &Device,
+) -> Option<Tensor<1>> {
+    let rays = limit.iter().flatten().filter(|&&d| d > 0.0).count();
+    if rays == 0 {
+        return None;
+    }
+    let [p, n, s] = sdf.dims();
+    let front: Vec<f32> =
+        limit.iter().flatten().map(|&d| if d > 0.0 { d - margin } else { 0.0 }).collect();
+    let front = Tensor::<2>::from_data(TensorData::new(front, [p, n]), device)
+        .unsqueeze_dim::<3>(2)
+        .expand([p, n, s]);
+    let free = t.lower(front).float() * hit.unsqueeze_dim::<3>(2).expand([p, n, s]);
+    Some((relu(sdf.neg()) * free).sum().reshape([1]) / rays as f64)
 }
 
 /// A square `c × c` crop of one supervision view of state `t`, around a
@@ -323,6 +391,7 @@ pub(crate) fn object_losses(
     let options = cfg.render_options(step, sample.background, sampling);
     let (mut rgb_loss, mut mask_loss, mut depth_term) = (zero(), zero(), zero());
     let (mut states, mut depth_states) = (0usize, 0usize);
+    let (mut free_term, mut free_states) = (zero(), 0usize);
     for t in 0..mcfg.states {
         let Some(batch) =
             pick_rays(sample, t, cfg.rays_per_state, factor, cfg.foreground_rays, rng)
@@ -332,6 +401,21 @@ pub(crate) fn object_losses(
         let n = batch.rays.len();
         let parts = Parts::from_model_output(&out, t, kinds.clone())?;
         let r = render(&net.decoder, &parts, &Rays::from_core(&batch.rays, device), &options)?;
+        if w.free_space > 0.0 && !cfg.cut_render_gradients {
+            let samples = &r.samples;
+            let f = free_space_loss(
+                samples.sdf.clone(),
+                samples.t.clone(),
+                samples.hit.clone(),
+                &batch.free,
+                cfg.free_space_margin as f32,
+                device,
+            );
+            if let Some(f) = f {
+                free_term = free_term + f;
+                free_states += 1;
+            }
+        }
         let (mut rgb, mut opacity, mut depth) = (r.parts.rgb, r.parts.opacity, r.parts.depth);
         if cfg.cut_render_gradients {
             rgb = rgb.detach();
@@ -359,6 +443,9 @@ pub(crate) fn object_losses(
     }
     if depth_states > 0 {
         depth_term = depth_term / depth_states as f64;
+    }
+    if free_states > 0 {
+        free_term = free_term / free_states as f64;
     }
     let lpips_loss = match lpips {
         Some(l) if w.lpips > 0.0 => {
@@ -394,7 +481,8 @@ pub(crate) fn object_losses(
         + a.weighted(w)
         + existence.clone() * w.existence
         + eikonal.clone() * w.eikonal
-        + depth_term.clone() * w.depth;
+        + depth_term.clone() * w.depth
+        + free_term.clone() * w.free_space;
     let scalar = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
     let rgb_mse = scalar(&rgb_loss);
     let metrics = StepMetrics {
@@ -412,6 +500,7 @@ pub(crate) fn object_losses(
         limit: scalar(&a.limit),
         eikonal: scalar(&eikonal),
         depth: scalar(&depth_term),
+        free_space: scalar(&free_term),
         lpips: scalar(&lpips_loss),
         psnr: -10.0 * rgb_mse.max(1e-10).log10(),
         articulation_error: articulation_error(&out, sample),
@@ -460,6 +549,46 @@ mod tests {
         .is_none());
     }
 
+    /// `max(0, −s)` on the samples in front of the limit less the margin,
+    /// on the rays that have a limit and hit the part's box.
+    #[test]
+    fn the_free_space_term_counts_the_samples_in_front() {
+        let device = Device::flex();
+        let t3 =
+            |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [1, 3, 3]), &device);
+        // rays: 0 with a limit at 1 (samples at 0.5 and 0.97 count, 0.99
+        // is within the margin); 1 without a limit; 2 with a limit but
+        // outside the part's box.
+        let t = t3(&[0.5, 0.97, 0.99, 0.1, 0.2, 0.3, 0.1, 0.2, 0.3]);
+        let sdf = t3(&[-0.5, -0.25, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0]);
+        let hit = tensor(&[1.0, 1.0, 0.0], [1, 3]);
+        let limit = vec![vec![1.0, 0.0, 1.0]];
+        let got = free_space_loss(sdf, t, hit, &limit, 0.02, &device).expect("rays with a limit");
+        // two rays have a limit; only ray 0's samples count.
+        let got = got.into_scalar::<f32>();
+        assert!((got - 0.75 / 2.0).abs() < 1e-6, "{got}");
+        let outside = t3(&[0.5, 0.1, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let got = free_space_loss(
+            outside,
+            t3(&[0.5, 0.9, 0.99, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            tensor(&[1.0; 3], [1, 3]),
+            &[vec![1.0, 0.0, 0.0]],
+            0.02,
+            &device,
+        );
+        assert_eq!(got.expect("a ray").into_scalar::<f32>(), 0.0, "samples outside cost nothing");
+        let none = vec![vec![0.0; 3]];
+        assert!(free_space_loss(
+            t3(&[0.0; 9]),
+            t3(&[0.0; 9]),
+            tensor(&[1.0; 3], [1, 3]),
+            &none,
+            0.02,
+            &device
+        )
+        .is_none());
+    }
+
     /// A block is a depth target only where every pixel shows the same part.
     #[test]
     fn a_block_has_a_surface_only_where_one_part_fills_it() {
@@ -492,10 +621,17 @@ mod tests {
         };
         assert_eq!(block_surface(&view, 0, 0, 2), Some((2.5, 0)));
         let own = &view.part_depths.as_ref().expect("set")[0];
-        assert_eq!(block_depth(own, &view, 0, 0, 2), Some(2.5));
-        assert_eq!(block_depth(own, &view, 1, 0, 2), None, "a block the part does not fill");
-        assert_eq!(block_depth(own, &view, 2, 0, 1), Some(6.0), "hidden in the composite");
-        assert_eq!(block_depth(own, &view, 3, 1, 1), None);
+        let mean = |bx, by, f| block_depth(own, &view, bx, by, f).map(|b| b.mean);
+        assert_eq!(mean(0, 0, 2), Some(2.5));
+        assert_eq!(mean(1, 0, 2), None, "a block the part does not fill");
+        assert_eq!(mean(2, 0, 1), Some(6.0), "hidden in the composite");
+        assert_eq!(mean(3, 1, 1), None);
+        // the least depth over the block and its ring: pixel (1, 1)'s ring
+        // reaches depths 1, 2, 6, 3, 5; pixel (2, 0)'s 2, 4, 5 besides its 6.
+        let least = |bx, by| block_depth(own, &view, bx, by, 1).map(|b| b.least_around);
+        assert_eq!(least(1, 1), Some(1.0));
+        assert_eq!(least(2, 0), Some(2.0), "the ring's least, not 6");
+        assert_eq!(least(0, 0), Some(1.0));
         assert_eq!(block_surface(&view, 1, 0, 2), None, "a block with background");
         assert_eq!(block_surface(&view, 2, 0, 1), Some((5.0, 1)));
         assert_eq!(block_surface(&view, 2, 1, 1), Some((5.0, 0)));

@@ -108,6 +108,13 @@ impl Trainer {
         device: Device,
     ) -> Result<Self, TrainError> {
         let mut cfg = cfg;
+        if cfg.weights.free_space > 0.0 && !cfg.part_depth {
+            return Err(TrainError::Invalid(
+                "loss weight `free_space` needs per-part depth (`--part-depth`, `part_depth`): \
+                 the term is taken where each part's own depth map is known"
+                    .into(),
+            ));
+        }
         let ckpt = run.join("checkpoint");
         let resuming = resume;
         if resume && !ckpt.join("state.json").is_file() {

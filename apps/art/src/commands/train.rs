@@ -51,7 +51,8 @@ pub struct Args {
     #[arg(long)]
     pub val: Option<PathBuf>,
     /// Loss weights to change, e.g. `motion=0.5,bbox=2` (names: rgb, mask,
-    /// lpips, motion, bbox, giou, axis, pivot, dynamics, existence, limit).
+    /// lpips, motion, bbox, giou, axis, pivot, dynamics, existence, limit,
+    /// eikonal, depth, free_space; free_space needs --part-depth).
     #[arg(long, value_delimiter = ',')]
     pub loss_weights: Vec<String>,
     /// Supervise each part's depth in its own render, where the samples have
