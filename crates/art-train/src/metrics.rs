@@ -37,7 +37,8 @@ pub struct StepMetrics {
     /// Depth term (0 when its weight is 0 or no view has a depth map).
     #[serde(default)]
     pub depth: f32,
-    /// Free-space term (0 when its weight is 0 or before it starts).
+    /// Free-space term (0 when its weight is 0 or no part's own depth is
+    /// known on the step's rays).
     #[serde(default)]
     pub free_space: f32,
     /// Per-part LPIPS of the step's crop (0 when the loss is off).
