@@ -296,11 +296,21 @@ fn a_failed_train_leaves_no_run_and_resume_needs_a_run() {
     let err = fails(d, &args);
     assert!(err.contains("free_space") && err.contains("--part-depth"), "{err}");
     assert!(!d.join("run").exists());
+    // A resumed run keeps its network: a plane resolution for it is refused.
+    let args = ["train", "--data", "g", "--steps", "2", "--resume", "--plane-upsample", "16"];
+    let err = fails(d, &[&args[..], &["-o", "run"]].concat());
+    assert!(err.contains("--plane-upsample") && err.contains("keeps the network"), "{err}");
+    assert!(!d.join("run").exists());
     // A session's share that ends before the first step writes nothing, so
     // the same command starts the run later.
     let printed = ok(d, &["train", "--data", "g", "--steps", "2", "--stop-at", "0", "-o", "run"]);
     assert!(printed.contains("no step to run"), "{printed}");
     assert!(!d.join("run").exists(), "no folder without a checkpoint");
+    // A new run takes the plane resolution it is given, and records it.
+    ok(d, &["train", "--data", "g", "--steps", "1", "--plane-upsample", "16", "-o", "run16"]);
+    let model = std::fs::read_to_string(d.join("run16/checkpoint/model.json")).expect("model.json");
+    let model: serde_json::Value = serde_json::from_str(&model).expect("json");
+    assert_eq!(model["plane_upsample"], 16, "{model}");
 }
 
 #[test]

@@ -61,6 +61,12 @@ pub struct Args {
     /// little worse (docs/experiments.md, "Per-part depth").
     #[arg(long)]
     pub part_depth: bool,
+    /// Upsampling of each plane's grid of tokens (the preset's; `tiny`'s 8
+    /// makes 32² planes): 16 gives 64² planes, which fit one object better
+    /// and several at once no better (docs/experiments.md, "Plane
+    /// resolution"). A new run only: --resume keeps the run's network.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub plane_upsample: Option<u32>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Where training runs (wgpu needs a build with `--features wgpu`).
@@ -84,6 +90,9 @@ pub fn run(args: Args) -> Result<()> {
         .map(|p| p.as_path())
         .collect();
     let _claim = claim_growing_folder(&args.out, &inputs)?;
+    if args.resume && args.plane_upsample.is_some() {
+        bail!("--plane-upsample: a resumed run keeps the network it started with; drop the flag");
+    }
     if !args.resume && std::fs::read_dir(&args.out).is_ok_and(|mut e| e.next().is_some()) {
         let hint = if args.out.join("checkpoint").join("state.json").is_file() {
             "a training run; continue it with --resume, or name a new or empty folder"
@@ -106,7 +115,10 @@ pub fn run(args: Args) -> Result<()> {
 
 fn run_training(a: Args) -> Result<()> {
     use art_train::train::{Stage, TrainConfig, Trainer};
-    let model = a.preset.config();
+    let mut model = a.preset.config();
+    if let Some(u) = a.plane_upsample {
+        model.plane_upsample = u as usize;
+    }
     let stage = Stage::from(a.stage);
     let mut cfg = TrainConfig::new(model, stage, a.steps);
     cfg.batch = a.batch;

@@ -59,9 +59,16 @@ pub struct RefineOptions {
     /// Adam learning rate of the hexa-planes (the peak of the schedule,
     /// [`lr_factor`]).
     pub planes_lr: f64,
-    /// Adam learning rate of the articulation (box centre and size, axis,
-    /// pivot, normalised values); 0 keeps the articulation as predicted.
+    /// Adam learning rate of the articulation's geometry (box centre and
+    /// size, axis, pivot); 0 keeps it as predicted.
     pub articulation_lr: f64,
+    /// Adam learning rate of the per-state joint values (the normalised
+    /// dynamics in `[-1, 1]`: `2r` of travel or `2π` of turn per unit); 0
+    /// keeps them as predicted. Default 0.01, 33× the geometry's: at 3e-4
+    /// they moved under a degree in 50 steps, and the pose of each state is
+    /// what the capture's masks pin down best (docs/experiments.md,
+    /// "Refinement on the capture": Chamfer −39 % against −21 %).
+    pub values_lr: f64,
     /// Adam learning rate of the field decoder; `None` freezes it. Default
     /// 0.01: fine-tuning the shared decoder on the capture beat freezing it
     /// (docs/experiments.md).
@@ -98,6 +105,7 @@ impl Default for RefineOptions {
             foreground: 0.5,
             planes_lr: 0.2,
             articulation_lr: 3e-4,
+            values_lr: 0.01,
             decoder_lr: Some(0.01),
             samples_per_part: 32,
             importance_samples: 32,
@@ -210,13 +218,19 @@ struct PlaneParams {
     planes: Param<Tensor<5>>,
 }
 
-/// The articulation being fitted (raw model outputs: dynamics normalised).
+/// The articulation's geometry being fitted (raw model outputs).
 #[derive(Module, Debug)]
 struct PoseParams {
     center: Param<Tensor<2>>,
     size: Param<Tensor<2>>,
     axis: Param<Tensor<2>>,
     pivot: Param<Tensor<2>>,
+}
+
+/// The per-state joint values being fitted (normalised dynamics), apart
+/// from the geometry: they take their own learning rate.
+#[derive(Module, Debug)]
+struct ValueParams {
     dynamics: Param<Tensor<2>>,
 }
 
@@ -437,8 +451,8 @@ pub fn refine(
         size: param(&a.size, &ad),
         axis: param(&a.axis, &ad),
         pivot: param(&a.pivot, &ad),
-        dynamics: param(&a.dynamics, &ad),
     };
+    let mut values = ValueParams { dynamics: param(&a.dynamics, &ad) };
     let tune_decoder = opts.decoder_lr.is_some_and(|lr| lr > 0.0);
     // `train()`: loaded weights are in the validation state, whose
     // parameters a fork would leave without gradients
@@ -448,7 +462,8 @@ pub fn refine(
         decoder.clone().fork(&ad).no_grad()
     };
     let adam = || AdamConfig::new().with_beta_2(0.99).init();
-    let (mut planes_opt, mut pose_opt, mut dec_opt) = (adam(), adam(), adam());
+    let (mut planes_opt, mut pose_opt, mut values_opt, mut dec_opt) =
+        (adam(), adam(), adam(), adam());
     let center0 = to_device(a.center.clone(), &ad);
     let size0 = to_device(a.size.clone(), &ad);
     let n_fg = (opts.foreground.clamp(0.0, 1.0) * opts.rays as f64).round() as usize;
@@ -482,7 +497,7 @@ pub fn refine(
                 pose.size.val(),
                 pose.axis.val(),
                 pose.pivot.val(),
-                pose.dynamics.val(),
+                values.dynamics.val(),
                 &kinds,
                 t,
             );
@@ -526,6 +541,7 @@ pub fn refine(
         let mut grads = total.backward();
         let planes_grads = GradientsParams::from_module(&mut grads, &planes);
         let pose_grads = GradientsParams::from_module(&mut grads, &pose);
+        let values_grads = GradientsParams::from_module(&mut grads, &values);
         let decoder_grads = tune_decoder.then(|| GradientsParams::from_module(&mut grads, &dec));
         split.backward += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
@@ -536,6 +552,9 @@ pub fn refine(
         planes = planes_opt.step(f * opts.planes_lr, planes, planes_grads);
         if opts.articulation_lr > 0.0 {
             pose = pose_opt.step(f * opts.articulation_lr, pose, pose_grads);
+        }
+        if opts.values_lr > 0.0 {
+            values = values_opt.step(f * opts.values_lr, values, values_grads);
         }
         // the optimiser's work may be queued: wait for it, for a true split
         ad.sync().map_err(|e| ReconError::Input(format!("device sync: {e:?}")))?;
@@ -550,7 +569,7 @@ pub fn refine(
     r.size = to_device(pose.size.val(), &device).clamp_min(MIN_SIZE);
     r.axis = to_device(pose.axis.val(), &device);
     r.pivot = to_device(pose.pivot.val(), &device);
-    r.dynamics = to_device(pose.dynamics.val(), &device).clamp(-1.0, 1.0);
+    r.dynamics = to_device(values.dynamics.val(), &device).clamp(-1.0, 1.0);
     let tuned = tune_decoder.then(|| dec.valid());
     let eval_decoder = tuned.as_ref().unwrap_or(decoder);
     let clock = Instant::now();

@@ -10,12 +10,28 @@ use burn::tensor::Distribution;
 
 const SIDE: usize = 16;
 
+/// A small field decoder on the sphere prior: random planes on it make
+/// shapes that noise on the planes changes (on the box prior, truth and
+/// start are both nearly the box).
+fn sphere_decoder(device: &Device) -> FieldDecoder {
+    FieldConfig {
+        plane_channels: 4,
+        hidden: 16,
+        prior: art_render::Prior::Sphere,
+        ..Default::default()
+    }
+    .init(device)
+}
+
+/// `v` as a tensor of rows of `cols` values.
+fn rows(v: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
+    let n = v.len() / cols;
+    Tensor::<2>::from_data(TensorData::new(v, [n, cols]), device)
+}
+
 /// One static part (the base) in a box at the origin with `planes`.
 fn output(planes: Tensor<5>, device: &Device) -> ModelOutput {
-    let t2 = |v: Vec<f32>, cols: usize| {
-        let n = v.len() / cols;
-        Tensor::<2>::from_data(TensorData::new(v, [n, cols]), device)
-    };
+    let t2 = |v: Vec<f32>, cols: usize| rows(v, cols, device);
     ModelOutput {
         planes,
         articulation: Articulation {
@@ -68,15 +84,7 @@ fn capture(decoder: &FieldDecoder, out: &ModelOutput, device: &Device) -> Vec<Pr
 fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
     let device = Device::flex();
     device.seed(3);
-    // The sphere prior: random planes on it make shapes that the noise
-    // changes (on the box prior, truth and start are both nearly the box).
-    let decoder = FieldConfig {
-        plane_channels: 4,
-        hidden: 16,
-        prior: art_render::Prior::Sphere,
-        ..Default::default()
-    }
-    .init(&device);
+    let decoder = sphere_decoder(&device);
     let truth = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
     let noise = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
     let start = output(truth.clone() + noise, &device);
@@ -88,6 +96,7 @@ fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
         rays: 256,
         planes_lr: 0.05,
         articulation_lr: 0.0,
+        values_lr: 0.0,
         decoder_lr: None,
         samples_per_part: 32,
         importance_samples: 0,
@@ -150,4 +159,63 @@ fn the_schedule_keeps_its_values() {
             assert_eq!(lr_factor(step, steps).to_bits(), old.to_bits(), "{step}/{steps}");
         }
     }
+}
+
+/// A base and a drawer beside it that slides along +x, the drawer out by
+/// `value` (normalised dynamics: `value · 2r` object units).
+fn drawer(planes: Tensor<5>, value: f32, device: &Device) -> ModelOutput {
+    let t2 = |v: Vec<f32>, cols: usize| rows(v, cols, device);
+    ModelOutput {
+        planes,
+        articulation: Articulation {
+            center: t2(vec![-0.3, 0.0, 0.0, 0.3, 0.0, 0.0], 3),
+            size: t2(vec![0.5; 6], 3),
+            // part 1: prismatic (column 0)
+            motion_logits: t2(vec![0.0, 1.0, 1.0, 0.0], 2),
+            axis: t2(vec![0.0, 0.0, 1.0, 1.0, 0.0, 0.0], 3),
+            pivot: t2(vec![0.0; 6], 3),
+            dynamics: t2(vec![0.0, value], 1),
+            existence: Tensor::zeros([2], device),
+            limit: None,
+        },
+    }
+}
+
+/// The per-state values take their own learning rate: with it alone, a
+/// drawer predicted shut is slid out towards where the capture shows it;
+/// without it the values stay as predicted.
+#[test]
+fn the_joint_values_are_fitted_at_their_own_rate() {
+    let device = Device::flex();
+    device.seed(5);
+    let decoder = sphere_decoder(&device);
+    let planes = Tensor::<5>::random([2, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+    let truth = 0.15f32;
+    let prepared = capture(&decoder, &drawer(planes.clone(), truth, &device), &device);
+    let views: Vec<RefineView> =
+        prepared.iter().map(|view| RefineView { view, state: 0 }).collect();
+    let start = drawer(planes, 0.0, &device);
+    let opts = RefineOptions {
+        steps: 40,
+        rays: 256,
+        planes_lr: 0.0,
+        articulation_lr: 0.0,
+        values_lr: 0.02,
+        decoder_lr: None,
+        importance_samples: 0,
+        eval_stride: 1,
+        ..Default::default()
+    };
+    let value = |out: &ModelOutput| -> f32 {
+        out.articulation.dynamics.clone().into_data().iter::<f32>().nth(1).expect("part 1")
+    };
+    let (refined, _, report) =
+        refine(&decoder, &start, &views, [1.0; 3], &opts, &|_, _| {}).expect("refine");
+    assert!(report.kept, "{report:?}");
+    let moved = value(&refined);
+    assert!((moved - truth).abs() < 0.5 * truth, "slid to {moved}, the capture's {truth}");
+    let frozen = RefineOptions { values_lr: 0.0, ..opts };
+    let (same, _, _) =
+        refine(&decoder, &start, &views, [1.0; 3], &frozen, &|_, _| {}).expect("refine");
+    assert_eq!(value(&same), 0.0);
 }
