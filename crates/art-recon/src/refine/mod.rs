@@ -65,9 +65,10 @@ pub struct RefineOptions {
     /// Adam learning rate of the per-state joint values (the normalised
     /// dynamics in `[-1, 1]`: `2r` of travel or `2π` of turn per unit); 0
     /// keeps them as predicted. Default 0.01, 33× the geometry's: at 3e-4
-    /// they moved under a degree in 50 steps, and the pose of each state is
-    /// what the capture's masks pin down best (docs/experiments.md,
-    /// "Refinement on the capture": Chamfer −39 % against −21 %).
+    /// they moved at most about 0.01 in 50 steps (≈ 3° of turn), and the
+    /// pose of each state is what the capture's masks pin down best
+    /// (docs/experiments.md, "Refinement on the capture": Chamfer −39 %
+    /// against −22 % with the retrain's weights).
     pub values_lr: f64,
     /// Adam learning rate of the field decoder; `None` freezes it. Default
     /// 0.01: fine-tuning the shared decoder on the capture beat freezing it
