@@ -179,6 +179,14 @@ fn inside_every_mask(frames: &[(&[f32], usize, usize, &Camera)], p: &Vec3) -> bo
     })
 }
 
+/// The states of a capture's frames, each once, in order.
+fn distinct(states: &[usize]) -> Vec<usize> {
+    let mut ids = states.to_vec();
+    ids.sort_unstable();
+    ids.dedup();
+    ids
+}
+
 /// Whether the world point `p` projects into the mask of every frame of
 /// at least one state. An opened part can uncover the point where the
 /// optical axes meet (the doorway of an opened door, a window's open
@@ -189,10 +197,7 @@ fn inside_every_mask_of_a_state(
     states: &[usize],
     p: &Vec3,
 ) -> bool {
-    let mut ids = states.to_vec();
-    ids.sort_unstable();
-    ids.dedup();
-    ids.into_iter().any(|t| {
+    distinct(states).into_iter().any(|t| {
         let of_state: Vec<_> =
             frames.iter().zip(states).filter(|&(_, &s)| s == t).map(|(f, _)| *f).collect();
         inside_every_mask(&of_state, p)
@@ -618,10 +623,8 @@ fn state_boxes(
     up: &Vec3,
     start: &Vec3,
 ) -> Vec<UprightBox> {
-    let mut ids = states.to_vec();
-    ids.sort_unstable();
-    ids.dedup();
-    ids.into_iter()
+    distinct(states)
+        .into_iter()
         .filter_map(|t| {
             let planes: Vec<TangentPlane> = frames
                 .iter()
