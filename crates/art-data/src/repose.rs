@@ -98,9 +98,9 @@ pub fn repose_sample(
 /// Re-crops the input views of the capture `doc` (its `transforms.json`,
 /// in folder `root`, top-level intrinsics) to `width × height`: each image
 /// and mask is scaled by the largest factor that fits (Catmull-Rom for
-/// images, linear for masks), centred and padded (the background colour,
-/// mask 0); the intrinsics are scaled and shifted to match and written per
-/// frame. The frames' training extras (per-part images, depth, part index),
+/// images, linear for masks), placed ([`placement`]) and padded (the
+/// background colour, mask 0); the intrinsics are scaled and shifted to
+/// match and written per frame. The frames' training extras (per-part images, depth, part index),
 /// which keep the old size, are dropped from the file.
 pub fn recrop_frames(
     doc: &mut serde_json::Value,
@@ -123,7 +123,6 @@ pub fn recrop_frames(
     let scale = (width as f64 / w).min(height as f64 / h);
     let (nw, nh) = ((w * scale).round() as u32, (h * scale).round() as u32);
     let (sx, sy) = (nw as f64 / w, nh as f64 / h);
-    let (ox, oy) = ((width - nw) / 2, (height - nh) / 2);
     let frames = doc
         .get_mut("frames")
         .and_then(|f| f.as_array_mut())
@@ -132,6 +131,16 @@ pub fn recrop_frames(
         if ["fl_x", "w"].iter().any(|k| frame.get(k).is_some()) {
             return Err(invalid(format!("frames[{i}] has its own intrinsics; not re-cropped")));
         }
+        let (ox, oy) = match frame.get("mask_path").and_then(|v| v.as_str()) {
+            Some(rel) => {
+                let path = root.join(rel);
+                let mask = image::open(&path)
+                    .map_err(|source| art_core::Error::Image { path: path.clone(), source })?
+                    .to_luma8();
+                placement(&mask, (width - nw, height - nh))
+            }
+            None => ((width - nw) / 2, (height - nh) / 2),
+        };
         for (key, mask) in [("file_path", false), ("mask_path", true)] {
             let Some(rel) = frame.get(key).and_then(|v| v.as_str()) else { continue };
             let path = root.join(rel);
@@ -173,6 +182,32 @@ pub fn recrop_frames(
         }
     }
     Ok(())
+}
+
+/// Where a view scaled into a larger frame goes, `(x, y)` of its top-left
+/// corner given the `(x, y)` room left: centred, except along an axis where
+/// its mask touches one side of the image only: that side stays on the
+/// frame's border. A real capture's object, cut by its image's border, is
+/// cut at the border of whatever frame it was taken in; padding the cut
+/// side would move the cut inside the picture, where it reads as the
+/// object's own edge (docs/experiments.md, "The re-crop's cut").
+pub fn placement(mask: &image::GrayImage, (room_x, room_y): (u32, u32)) -> (u32, u32) {
+    let (w, h) = mask.dimensions();
+    let on = |x: u32, y: u32| mask.get_pixel(x, y)[0] > 127;
+    let touches_column = |x: u32| (0..h).any(|y| on(x, y));
+    let touches_row = |y: u32| (0..w).any(|x| on(x, y));
+    let place = |first: bool, last: bool, room: u32| match (first, last) {
+        (true, false) => 0,
+        (false, true) => room,
+        _ => room / 2,
+    };
+    if w == 0 || h == 0 {
+        return (room_x / 2, room_y / 2);
+    }
+    (
+        place(touches_column(0), touches_column(w - 1), room_x),
+        place(touches_row(0), touches_row(h - 1), room_y),
+    )
 }
 
 fn write_json(doc: &serde_json::Value, json: &Path) -> Result<(), DataError> {
@@ -275,5 +310,23 @@ mod tests {
         let m = image::open(root.join("images/m.png")).expect("mask").to_luma8();
         // Pixels [2, 4)² go to [3, 6)² scaled, then 2 columns right.
         assert!(m.get_pixel(6, 4).0[0] > 200 && m.get_pixel(1, 1).0[0] == 0);
+    }
+
+    /// A view is centred in the larger frame unless its mask is cut by one
+    /// side of its image: that side stays on the frame's border.
+    #[test]
+    fn a_view_cut_by_one_side_keeps_that_side_on_the_border() {
+        let square = |pixels: &[(u32, u32)]| {
+            let mut m = image::GrayImage::new(8, 8);
+            for &(x, y) in pixels {
+                m.put_pixel(x, y, image::Luma([255]));
+            }
+            m
+        };
+        assert_eq!(placement(&square(&[(3, 3)]), (4, 0)), (2, 0), "inside: centred");
+        assert_eq!(placement(&square(&[(0, 3)]), (4, 0)), (0, 0), "cut on the left");
+        assert_eq!(placement(&square(&[(7, 3)]), (4, 0)), (4, 0), "cut on the right");
+        assert_eq!(placement(&square(&[(0, 3), (7, 3)]), (4, 0)), (2, 0), "cut on both");
+        assert_eq!(placement(&square(&[(3, 7)]), (0, 6)), (0, 6), "cut at the bottom");
     }
 }

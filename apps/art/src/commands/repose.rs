@@ -19,8 +19,9 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Also re-crop the input views to WIDTHxHEIGHT (e.g. 256x192): each
-    /// image scaled to fit, centred, padded with the background, the
-    /// intrinsics following.
+    /// image scaled to fit, centred (a side where the object is cut by the
+    /// image's border kept on the new border), padded with the background,
+    /// the intrinsics following.
     #[arg(long, value_parser = parse_size)]
     pub recrop: Option<(u32, u32)>,
     /// Keep the cameras in the object frame (with --recrop: a re-crop
