@@ -794,6 +794,21 @@ mod tests {
             .collect()
     }
 
+    /// The silhouettes' tangent planes of an upright box seen from four
+    /// cameras on its front side, 3.5 from its centre.
+    fn four_views_planes(centre: Vec3, axis: Vec3, half: Vec3) -> Vec<TangentPlane> {
+        let k = Intrinsics::from_fov(128, 128, 0.9);
+        let mut planes = vec![];
+        for (az, el) in [(-60.0f64, 10.0f64), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)] {
+            let (az, el) = (az.to_radians(), el.to_radians());
+            let eye = centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
+            let cam = Camera::look_at(k, eye, centre);
+            let mask = box_mask(&cam, centre, axis, half);
+            planes.extend(silhouette_planes(&mask, 128, 128, &cam, &Vec3::z()).expect("planes"));
+        }
+        planes
+    }
+
     /// The silhouettes of an upright box, seen from one side only (its
     /// back never in view), give back its yaw, centre and size.
     #[test]
@@ -802,16 +817,8 @@ mod tests {
         let axis = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
         let (centre, half) = (Vec3::new(0.1, -0.2, 0.05), Vec3::new(0.5, 0.3, 0.7));
         let k = Intrinsics::from_fov(128, 128, 0.9);
-        let mut planes = vec![];
-        for (az, el) in [(-60.0f64, 10.0f64), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)] {
-            let (az, el) = (az.to_radians(), el.to_radians());
-            let eye = centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
-            let cam = Camera::look_at(k, eye, centre);
-            let mask = box_mask(&cam, centre, axis, half);
-            let p = silhouette_planes(&mask, 128, 128, &cam, &Vec3::z()).expect("planes");
-            assert_eq!(p.len(), 4, "the box is inside every image");
-            planes.extend(p);
-        }
+        let planes = four_views_planes(centre, axis, half);
+        assert_eq!(planes.len(), 16, "the box is inside every image");
         let fit = fit_upright_box(&planes, &Vec3::z(), &Vec3::x()).expect("fit");
         // The yaw modulo 90° (the fit's axis may be the box's second one).
         let off = fit.axis.dot(&axis).abs().min(1.0).acos().to_degrees();
@@ -858,15 +865,7 @@ mod tests {
         let yaw: f64 = 20f64.to_radians();
         let axis = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
         let (centre, half) = (Vec3::new(0.1, -0.2, 0.05), Vec3::new(0.5, 0.3, 0.7));
-        let k = Intrinsics::from_fov(128, 128, 0.9);
-        let mut planes = vec![];
-        for (az, el) in [(-60.0f64, 10.0f64), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)] {
-            let (az, el) = (az.to_radians(), el.to_radians());
-            let eye = centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
-            let cam = Camera::look_at(k, eye, centre);
-            let mask = box_mask(&cam, centre, axis, half);
-            planes.extend(silhouette_planes(&mask, 128, 128, &cam, &Vec3::z()).expect("planes"));
-        }
+        let mut planes = four_views_planes(centre, axis, half);
         let whole = fit_upright_box(&planes, &Vec3::z(), &Vec3::x()).expect("fit");
         assert!(whole.condition >= MIN_BOX_CONDITION, "condition {}", whole.condition);
         planes.retain(|p| p.normal.z > -0.3);
