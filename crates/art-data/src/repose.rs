@@ -100,8 +100,9 @@ pub fn repose_sample(
 /// and mask is scaled by the largest factor that fits (Catmull-Rom for
 /// images, linear for masks), placed ([`placement`]) and padded (the
 /// background colour, mask 0); the intrinsics are scaled and shifted to
-/// match and written per frame. The frames' training extras (per-part images, depth, part index),
-/// which keep the old size, are dropped from the file.
+/// match and written per frame. The frames' training extras (per-part
+/// images, depth, part index), which keep the old size, are dropped from
+/// the file.
 pub fn recrop_frames(
     doc: &mut serde_json::Value,
     root: &Path,
@@ -131,21 +132,20 @@ pub fn recrop_frames(
         if ["fl_x", "w"].iter().any(|k| frame.get(k).is_some()) {
             return Err(invalid(format!("frames[{i}] has its own intrinsics; not re-cropped")));
         }
-        let (ox, oy) = match frame.get("mask_path").and_then(|v| v.as_str()) {
-            Some(rel) => {
-                let path = root.join(rel);
-                let mask = image::open(&path)
-                    .map_err(|source| art_core::Error::Image { path: path.clone(), source })?
-                    .to_luma8();
-                placement(&mask, (width - nw, height - nh))
-            }
-            None => ((width - nw) / 2, (height - nh) / 2),
-        };
+        // The frame's image and mask, each read once: the mask places both.
+        let mut views = vec![];
         for (key, mask) in [("file_path", false), ("mask_path", true)] {
             let Some(rel) = frame.get(key).and_then(|v| v.as_str()) else { continue };
             let path = root.join(rel);
             let img = image::open(&path)
                 .map_err(|source| art_core::Error::Image { path: path.clone(), source })?;
+            views.push((path, mask, img));
+        }
+        let (ox, oy) = match views.iter().find(|(_, mask, _)| *mask) {
+            Some((_, _, img)) => placement(&img.to_luma8(), (width - nw, height - nh)),
+            None => ((width - nw) / 2, (height - nh) / 2),
+        };
+        for (path, mask, img) in views {
             let alpha = img.color().has_alpha();
             let filter = if mask {
                 image::imageops::FilterType::Triangle
@@ -193,6 +193,9 @@ pub fn recrop_frames(
 /// object's own edge (docs/experiments.md, "The re-crop's cut").
 pub fn placement(mask: &image::GrayImage, (room_x, room_y): (u32, u32)) -> (u32, u32) {
     let (w, h) = mask.dimensions();
+    if w == 0 || h == 0 {
+        return (room_x / 2, room_y / 2);
+    }
     let on = |x: u32, y: u32| mask.get_pixel(x, y)[0] > 127;
     let touches_column = |x: u32| (0..h).any(|y| on(x, y));
     let touches_row = |y: u32| (0..w).any(|x| on(x, y));
@@ -201,9 +204,6 @@ pub fn placement(mask: &image::GrayImage, (room_x, room_y): (u32, u32)) -> (u32,
         (false, true) => room,
         _ => room / 2,
     };
-    if w == 0 || h == 0 {
-        return (room_x / 2, room_y / 2);
-    }
     (
         place(touches_column(0), touches_column(w - 1), room_x),
         place(touches_row(0), touches_row(h - 1), room_y),

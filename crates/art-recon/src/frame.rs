@@ -179,12 +179,17 @@ fn inside_every_mask(frames: &[(&[f32], usize, usize, &Camera)], p: &Vec3) -> bo
     })
 }
 
-/// The states of a capture's frames, each once, in order.
-fn distinct(states: &[usize]) -> Vec<usize> {
+/// A frame as the estimate takes it: `(mask, width, height, camera)`.
+type MaskView<'a> = (&'a [f32], usize, usize, &'a Camera);
+
+/// The frames of each state of a capture, the states in order.
+fn frames_by_state<'a>(frames: &[MaskView<'a>], states: &[usize]) -> Vec<Vec<MaskView<'a>>> {
     let mut ids = states.to_vec();
     ids.sort_unstable();
     ids.dedup();
-    ids
+    ids.into_iter()
+        .map(|t| frames.iter().zip(states).filter(|&(_, &s)| s == t).map(|(f, _)| *f).collect())
+        .collect()
 }
 
 /// Whether the world point `p` projects into the mask of every frame of
@@ -197,11 +202,7 @@ fn inside_every_mask_of_a_state(
     states: &[usize],
     p: &Vec3,
 ) -> bool {
-    distinct(states).into_iter().any(|t| {
-        let of_state: Vec<_> =
-            frames.iter().zip(states).filter(|&(_, &s)| s == t).map(|(f, _)| *f).collect();
-        inside_every_mask(&of_state, p)
-    })
+    frames_by_state(frames, states).iter().any(|of_state| inside_every_mask(of_state, p))
 }
 
 /// The voxel centres of the cube `centre ± half` (`cells`³) that every
@@ -623,14 +624,12 @@ fn state_boxes(
     up: &Vec3,
     start: &Vec3,
 ) -> Vec<UprightBox> {
-    distinct(states)
-        .into_iter()
-        .filter_map(|t| {
-            let planes: Vec<TangentPlane> = frames
+    frames_by_state(frames, states)
+        .iter()
+        .filter_map(|of_state| {
+            let planes: Vec<TangentPlane> = of_state
                 .iter()
-                .zip(states)
-                .filter(|&(_, &s)| s == t)
-                .filter_map(|(&(m, w, h, c), _)| silhouette_planes(m, w, h, c, up))
+                .filter_map(|&(m, w, h, c)| silhouette_planes(m, w, h, c, up))
                 .flatten()
                 .collect();
             fit_upright_box(&planes, up, start)
