@@ -134,7 +134,7 @@ pub const HULL_CELLS: usize = 48;
 /// Yaw steps of the footprint search (per 90°).
 const YAW_STEPS: usize = 90;
 /// The front snaps to a face of the hull's footprint within this angle of
-/// the cameras' mean direction (degrees).
+/// the middle of the cameras' arc (degrees).
 pub const MAX_FACE_SNAP_DEG: f64 = 20.0;
 /// The silhouette radius (the widest mask over the views, as a distance at
 /// the camera's range, from the centre estimate) over the rest-state
@@ -156,7 +156,7 @@ pub struct EstimatedFrame {
     /// pass nearest, where every mask holds it) or `"masks' centroids"`.
     pub centre_from: &'static str,
     /// How the front was found: a face of the `"silhouettes' box"` or of
-    /// the `"hull's footprint"`, or the `"cameras' mean direction"`.
+    /// the `"hull's footprint"`, or the middle of the `"cameras' arc"`.
     pub front_from: &'static str,
     /// How the size was found: the `"silhouettes' box"` or the `"widest
     /// silhouette"`.
@@ -433,12 +433,13 @@ pub fn fit_upright_box_along(
 /// test samples (3 of each of the 16 categories, 4 views × 2 states) the
 /// centre was off by 0.001 r on average (0.03 at worst; 0.046 on
 /// validation captures with random looks, whose cameras aim up to 0.1 off
-/// the centre; 0.14 from the centroids alone), the rotation about up 4.4°
-/// on average (34° at worst, 5 of 48 over 15°: round objects, whose
-/// silhouettes do not show their front, and a door open in both states),
-/// the size within 0.85–1.21 (mean |log ratio| 0.035; docs/experiments.md,
-/// "Estimating a capture's object frame", and "The centre of an opened
-/// object, and a box free in height").
+/// the centre; 0.14 from the centroids alone), the rotation about up 3.9°
+/// on average (23° at worst, 4 of 48 over 15°; 4.8° on the whole test
+/// split, 45 of 560 over 15°: mostly round objects, whose silhouettes do
+/// not show their front, and boxes whose yaw 4 views leave ambiguous), the
+/// size within 0.85–1.21 (mean |log ratio| 0.035; docs/experiments.md,
+/// "Estimating a capture's object frame", "The centre of an opened object,
+/// and a box free in height", and "The middle of the cameras' arc").
 ///
 /// - **Centre**: the point the cameras' optical axes pass nearest (least
 ///   squares), where every mask of one state holds it: a capture made
@@ -456,8 +457,9 @@ pub fn fit_upright_box_along(
 ///   [`fit_upright_box`]); of the states', the smallest (opening parts
 ///   makes an object's box larger, so it is the state nearest the rest
 ///   state).
-/// - **Front**: the face of that box nearest the cameras' mean horizontal
-///   direction from the centre (captures are taken from in front), where
+/// - **Front**: the face of that box nearest the middle of the smallest
+///   arc of azimuths that holds every camera ([`middle_of_cameras_arc`]:
+///   captures are taken from in front), where
 ///   the planes pin its yaw down ([`MIN_BOX_CONTRAST`]); else that direction
 ///   snapped to a face of the smallest rectangle around the footprint of
 ///   the masks' visual hull ([`HULL_CELLS`]³ voxels carved by every mask,
@@ -554,14 +556,8 @@ pub fn estimate_object_frame(
     // The front's candidates: the faces of the most compact state's box
     // where the silhouettes pin its yaw down, else those of the smallest
     // rectangle around the hull's footprint.
-    let toward_cameras: Vec3 = frames
-        .iter()
-        .map(|f| {
-            let d = f.3.origin() - centre0;
-            (d - up * d.dot(&up)).normalize()
-        })
-        .sum();
-    let seen_from = toward_cameras.try_normalize(1e-9).unwrap_or_else(|| any_horizontal(&up));
+    let seen_from = middle_of_cameras_arc(frames.iter().map(|f| f.3.origin() - centre0), &up)
+        .unwrap_or_else(|| any_horizontal(&up));
     // A box that the planes leave free along some direction still has its
     // yaw pinned by the planes it has, but not its size.
     let boxes = state_boxes(frames, states, &up, &seen_from);
@@ -577,7 +573,7 @@ pub fn estimate_object_frame(
         }
     };
     let faces = [face, up.cross(&face), -face, -up.cross(&face)];
-    // The front: the face nearest the cameras' mean direction, where one is
+    // The front: the face nearest the middle of the cameras' arc, where one is
     // near enough; else that direction itself (a round footprint has no
     // faces to snap to).
     let nearest_face = faces
@@ -587,7 +583,7 @@ pub fn estimate_object_frame(
     let front = if nearest_face.dot(&seen_from) >= min_cos {
         nearest_face
     } else {
-        front_from = "cameras' mean direction";
+        front_from = "cameras' arc";
         seen_from
     };
     // Object axes in the capture: Z up, Y away from the front.
@@ -666,6 +662,43 @@ fn footprint_face(hull: &[Vec3], up: &Vec3) -> Vec3 {
         .min_by(|a, b| area(*a).total_cmp(&area(*b)))
         .unwrap_or(0.0);
     e1 * theta.cos() + e2 * theta.sin()
+}
+
+/// The horizontal direction (perpendicular to `up`) in the middle of the
+/// smallest arc of azimuths about `up` that holds every one of `toward`
+/// (directions from the object to its cameras): the direction opposite the
+/// middle of the widest gap between cameras. A capture is taken from in
+/// front, over some arc; the arc's middle does not care how densely each
+/// stretch of it was shot, where the cameras' mean direction leans towards
+/// the densest (a video lingers). For the generator's cameras (azimuths
+/// uniform over ±70°) it is also the closer estimate: the midrange of n
+/// uniform draws spreads as 1/n, their mean as 1/√n. On the 560 test
+/// captures' 8 cameras (their azimuths about the object's centre) it is
+/// 7.8° from the front on average (the mean direction 12.7°); on the 240
+/// validation captures', 7.3° (11.7°).
+/// `None` when no direction has a horizontal part.
+fn middle_of_cameras_arc(toward: impl Iterator<Item = Vec3>, up: &Vec3) -> Option<Vec3> {
+    let e1 = any_horizontal(up);
+    let e2 = up.cross(&e1);
+    let mut azimuths: Vec<f64> = toward
+        .filter_map(|d| {
+            let flat = d - up * d.dot(up);
+            (flat.norm() > 1e-9 * d.norm()).then(|| flat.dot(&e2).atan2(flat.dot(&e1)))
+        })
+        .collect();
+    azimuths.sort_by(f64::total_cmp);
+    let (first, last) = (*azimuths.first()?, *azimuths.last()?);
+    // The widest gap (`(width, where it starts)`), the one from the last
+    // azimuth round to the first included; the arc's middle is opposite
+    // the gap's.
+    let mut widest = (first + std::f64::consts::TAU - last, last);
+    for pair in azimuths.windows(2) {
+        if pair[1] - pair[0] > widest.0 {
+            widest = (pair[1] - pair[0], pair[0]);
+        }
+    }
+    let middle = widest.1 + 0.5 * widest.0 + std::f64::consts::PI;
+    Some(e1 * middle.cos() + e2 * middle.sin())
 }
 
 /// A unit vector perpendicular to `up` (a unit vector).
@@ -938,6 +971,34 @@ mod tests {
     /// An opened part may uncover the point the cameras aim at (a doorway):
     /// the centre is still where their optical axes meet when every mask of
     /// one state holds it, and the masks' centroids only when no state's do.
+    /// The middle of the cameras' arc ignores how densely each stretch of
+    /// it was shot, and an arc may straddle the back (±180°).
+    #[test]
+    fn the_front_seen_from_is_the_middle_of_the_cameras_arc() {
+        let up = Vec3::z();
+        let toward = |degrees: &[f64]| -> Vec<Vec3> {
+            degrees
+                .iter()
+                .map(|d| {
+                    let a = d.to_radians();
+                    Vec3::new(a.cos(), a.sin(), 0.3) * 4.0
+                })
+                .collect()
+        };
+        let azimuth = |v: Vec3| v.y.atan2(v.x).to_degrees();
+        // Four cameras at one end of a 130° arc, one at the other: the
+        // mean direction leans to −46°, the arc's middle is at −5°.
+        let dense = toward(&[-70.0, -65.0, -60.0, -55.0, 60.0]);
+        let middle = middle_of_cameras_arc(dense.into_iter(), &up).expect("an arc");
+        assert!((azimuth(middle) + 5.0).abs() < 1e-9, "{}", azimuth(middle));
+        assert!((middle.norm() - 1.0).abs() < 1e-12 && middle.z == 0.0);
+        let behind = toward(&[170.0, -170.0, 150.0]);
+        let middle = middle_of_cameras_arc(behind.into_iter(), &up).expect("an arc");
+        assert!((azimuth(middle).rem_euclid(360.0) - 170.0).abs() < 1e-9, "{}", azimuth(middle));
+        // Straight overhead there is no azimuth.
+        assert_eq!(middle_of_cameras_arc([Vec3::z()].into_iter(), &up), None);
+    }
+
     #[test]
     fn the_centre_is_where_the_optical_axes_meet_when_one_state_covers_it() {
         let cams = cameras(Vec3::zeros(), 1.0);
