@@ -81,12 +81,13 @@ pub struct OffFrame {
     pub message: String,
 }
 
+/// A frame as the checks and the estimate take it: `(mask, width, height,
+/// camera)`, the mask row-major in `[0, 1]`.
+pub type MaskView<'a> = (&'a [f32], usize, usize, &'a Camera);
+
 /// Checks frames `(mask, width, height, camera)` against the object frame
 /// of radius `radius` (module docs); the first problem found, if any.
-pub fn check_object_frame(
-    frames: &[(&[f32], usize, usize, &Camera)],
-    radius: f64,
-) -> Result<(), OffFrame> {
+pub fn check_object_frame(frames: &[MaskView], radius: f64) -> Result<(), OffFrame> {
     let hint = "art reconstruct needs the object at the origin inside a sphere of radius 1 with \
                 +Z up (FORMATS.md); move, scale or rotate the cameras so that it is";
     for (i, &(mask, w, h, camera)) in frames.iter().enumerate() {
@@ -173,14 +174,11 @@ fn mask_at(mask: &[f32], w: usize, h: usize, px: f64, py: f64) -> Option<f32> {
 
 /// Whether the world point `p` projects into every frame's mask (not
 /// outside the image, not behind the camera).
-fn inside_every_mask(frames: &[(&[f32], usize, usize, &Camera)], p: &Vec3) -> bool {
+fn inside_every_mask(frames: &[MaskView], p: &Vec3) -> bool {
     frames.iter().all(|&(mask, w, h, cam)| {
         cam.project(p).and_then(|(px, py, _)| mask_at(mask, w, h, px, py)).is_some_and(|m| m > 0.5)
     })
 }
-
-/// A frame as the estimate takes it: `(mask, width, height, camera)`.
-type MaskView<'a> = (&'a [f32], usize, usize, &'a Camera);
 
 /// The frames of each state of a capture, the states in order.
 fn frames_by_state<'a>(frames: &[MaskView<'a>], states: &[usize]) -> Vec<Vec<MaskView<'a>>> {
@@ -197,11 +195,7 @@ fn frames_by_state<'a>(frames: &[MaskView<'a>], states: &[usize]) -> Vec<Vec<Mas
 /// optical axes meet (the doorway of an opened door, a window's open
 /// sash): the state that covers it still says the cameras aim at the
 /// object.
-fn inside_every_mask_of_a_state(
-    frames: &[(&[f32], usize, usize, &Camera)],
-    states: &[usize],
-    p: &Vec3,
-) -> bool {
+fn inside_every_mask_of_a_state(frames: &[MaskView], states: &[usize], p: &Vec3) -> bool {
     frames_by_state(frames, states).iter().any(|of_state| inside_every_mask(of_state, p))
 }
 
@@ -209,12 +203,7 @@ fn inside_every_mask_of_a_state(
 /// frame's mask keeps: a voxel is carved by a frame where it falls outside
 /// the mask, outside the image or behind the camera (every view of a
 /// capture shows the whole object, as the network's preprocessing assumes).
-fn carve(
-    frames: &[(&[f32], usize, usize, &Camera)],
-    centre: Vec3,
-    half: f64,
-    cells: usize,
-) -> Vec<Vec3> {
+fn carve(frames: &[MaskView], centre: Vec3, half: f64, cells: usize) -> Vec<Vec3> {
     let step = 2.0 * half / cells as f64;
     let mut kept = vec![];
     for k in 0..cells {
@@ -474,7 +463,7 @@ pub fn fit_upright_box_along(
 ///   [`SILHOUETTE_OVER_RADIUS`]. (The visual hull is too large for this
 ///   with views from one side only: 1.0–2.0 r on the same samples.)
 pub fn estimate_object_frame(
-    frames: &[(&[f32], usize, usize, &Camera)],
+    frames: &[MaskView],
     states: &[usize],
     radius: f64,
     up: Option<Vec3>,
@@ -614,12 +603,7 @@ pub fn estimate_object_frame(
 
 /// Each state's upright box ([`fit_upright_box`]), for the states whose
 /// silhouettes fit one.
-fn state_boxes(
-    frames: &[(&[f32], usize, usize, &Camera)],
-    states: &[usize],
-    up: &Vec3,
-    start: &Vec3,
-) -> Vec<UprightBox> {
+fn state_boxes(frames: &[MaskView], states: &[usize], up: &Vec3, start: &Vec3) -> Vec<UprightBox> {
     frames_by_state(frames, states)
         .iter()
         .filter_map(|of_state| {
@@ -709,7 +693,7 @@ fn any_horizontal(up: &Vec3) -> Vec3 {
 
 /// The widest silhouette over the views: the largest angle between the ray
 /// to `centre` and a mask pixel's ray, as a distance at the camera's range.
-fn widest_silhouette(frames: &[(&[f32], usize, usize, &Camera)], centre: &Vec3) -> f64 {
+fn widest_silhouette(frames: &[MaskView], centre: &Vec3) -> f64 {
     frames
         .iter()
         .map(|&(mask, w, h, cam)| {
@@ -760,7 +744,7 @@ mod tests {
 
     fn check(cams: &[Camera], centre: Vec3, ball: f64) -> Result<(), OffFrame> {
         let masks: Vec<Vec<f32>> = cams.iter().map(|c| ball_mask(c, centre, ball)).collect();
-        let frames: Vec<(&[f32], usize, usize, &Camera)> =
+        let frames: Vec<MaskView> =
             masks.iter().zip(cams).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
         check_object_frame(&frames, 1.0)
     }
@@ -877,7 +861,7 @@ mod tests {
             })
             .collect();
         let masks: Vec<Vec<f32>> = cams.iter().map(|c| box_mask(c, centre, axis, half)).collect();
-        let frames: Vec<(&[f32], usize, usize, &Camera)> =
+        let frames: Vec<MaskView> =
             masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 128, 128, c)).collect();
         let est = estimate_object_frame(&frames, &[0; 4], 1.0, None).expect("estimate");
         assert_eq!((est.front_from, est.size_from), ("silhouettes' box", "silhouettes' box"));
@@ -936,7 +920,7 @@ mod tests {
     fn the_frame_of_a_ball_is_found_in_any_frame() {
         let cams = cameras(Vec3::zeros(), 1.0);
         let masks: Vec<Vec<f32>> = cams.iter().map(|c| ball_mask(c, Vec3::zeros(), 0.8)).collect();
-        let frames: Vec<(&[f32], usize, usize, &Camera)> =
+        let frames: Vec<MaskView> =
             masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
         let est = estimate_object_frame(&frames, &[0, 0, 1], 1.0, None).expect("estimate");
         let s = est.capture_from_object;
@@ -957,7 +941,7 @@ mod tests {
             .iter()
             .map(|c| Camera { world_from_camera: moved.apply_isometry(&c.world_from_camera), ..*c })
             .collect();
-        let frames2: Vec<(&[f32], usize, usize, &Camera)> =
+        let frames2: Vec<MaskView> =
             masks.iter().zip(&cams2).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
         let s2 = estimate_object_frame(&frames2, &[0, 0, 1], 1.0, None)
             .expect("estimate")
@@ -968,9 +952,6 @@ mod tests {
         assert!((s2.rotation * Vec3::z() - want.rotation * Vec3::z()).norm() < 1e-6, "up");
     }
 
-    /// An opened part may uncover the point the cameras aim at (a doorway):
-    /// the centre is still where their optical axes meet when every mask of
-    /// one state holds it, and the masks' centroids only when no state's do.
     /// The middle of the cameras' arc ignores how densely each stretch of
     /// it was shot, and an arc may straddle the back (±180°).
     #[test]
@@ -987,7 +968,7 @@ mod tests {
         };
         let azimuth = |v: Vec3| v.y.atan2(v.x).to_degrees();
         // Four cameras at one end of a 130° arc, one at the other: the
-        // mean direction leans to −46°, the arc's middle is at −5°.
+        // mean direction leans to −49°, the arc's middle is at −5°.
         let dense = toward(&[-70.0, -65.0, -60.0, -55.0, 60.0]);
         let middle = middle_of_cameras_arc(dense.into_iter(), &up).expect("an arc");
         assert!((azimuth(middle) + 5.0).abs() < 1e-9, "{}", azimuth(middle));
@@ -999,6 +980,9 @@ mod tests {
         assert_eq!(middle_of_cameras_arc([Vec3::z()].into_iter(), &up), None);
     }
 
+    /// An opened part may uncover the point the cameras aim at (a doorway):
+    /// the centre is still where their optical axes meet when every mask of
+    /// one state holds it, and the masks' centroids only when no state's do.
     #[test]
     fn the_centre_is_where_the_optical_axes_meet_when_one_state_covers_it() {
         let cams = cameras(Vec3::zeros(), 1.0);
@@ -1025,7 +1009,7 @@ mod tests {
                         }
                     })
                     .collect();
-            let frames: Vec<(&[f32], usize, usize, &Camera)> =
+            let frames: Vec<MaskView> =
                 masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 48, 48, c)).collect();
             estimate_object_frame(&frames, states, 1.0, None).expect("estimate").centre_from
         };
@@ -1049,7 +1033,7 @@ mod tests {
                 .map(|&(x, y, z)| Camera::look_at(k, Vec3::new(x, y, z) + ball, target))
                 .collect();
             let masks: Vec<Vec<f32>> = cams.iter().map(|c| ball_mask(c, ball, 0.6)).collect();
-            let frames: Vec<(&[f32], usize, usize, &Camera)> =
+            let frames: Vec<MaskView> =
                 masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 64, 64, c)).collect();
             estimate_object_frame(&frames, &[0, 0, 1], 1.0, None).expect("estimate")
         };

@@ -314,7 +314,7 @@ pub const MIN_OBJECT_FRACTION: f64 = 1e-4;
 /// [`crate::frame`] takes them.
 type OwnedFrame = (Vec<f32>, usize, usize, art_core::camera::Camera);
 
-fn borrow(f: &[OwnedFrame]) -> Vec<(&[f32], usize, usize, &art_core::camera::Camera)> {
+fn borrow(f: &[OwnedFrame]) -> Vec<crate::frame::MaskView<'_>> {
     f.iter().map(|(m, w, h, c)| (m.as_slice(), *w, *h, c)).collect()
 }
 
