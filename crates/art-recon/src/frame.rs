@@ -352,6 +352,15 @@ pub const MIN_BOX_CONTRAST: f64 = 3.0;
 /// well-posed fits lay at 0.09 and above, the free ones at 0.006 and below.
 pub const MIN_BOX_CONDITION: f64 = 0.02;
 
+/// The largest [`roundness`] (a cylinder's fit of the vertical planes over
+/// a box's) at which a state reads as round, so that neither its box's nor
+/// its footprint's faces give the front, only the cameras' arc. Buckets
+/// and trash cans lay at 0.1–5 (their handles and lids stand out of the
+/// circle), box-like objects mostly above 1.3; chosen on 240 re-posed
+/// validation captures (0.6–0.9 alike: the mean rotation error 4.53° →
+/// 4.35°; docs/experiments.md, "Round objects have no faces").
+pub const MAX_ROUNDNESS: f64 = 0.75;
+
 /// Yaw steps of the box fit's search (per 90°: a box turned by 90° is the
 /// same box).
 const BOX_YAW_STEPS: usize = 180;
@@ -423,12 +432,13 @@ pub fn fit_upright_box_along(
 /// centre was off by 0.001 r on average (0.03 at worst; 0.046 on
 /// validation captures with random looks, whose cameras aim up to 0.1 off
 /// the centre; 0.14 from the centroids alone), the rotation about up 3.9°
-/// on average (23° at worst, 4 of 48 over 15°; 4.8° on the whole test
-/// split, 45 of 560 over 15°: mostly round objects, whose silhouettes do
+/// on average (23° at worst, 4 of 48 over 15°; 4.5° on the whole test
+/// split, 43 of 560 over 15°: mostly round objects, whose silhouettes do
 /// not show their front, and boxes whose yaw 4 views leave ambiguous), the
 /// size within 0.85–1.21 (mean |log ratio| 0.035; docs/experiments.md,
 /// "Estimating a capture's object frame", "The centre of an opened object,
-/// and a box free in height", and "The middle of the cameras' arc").
+/// and a box free in height", "The middle of the cameras' arc" and "Round
+/// objects have no faces").
 ///
 /// - **Centre**: the point the cameras' optical axes pass nearest (least
 ///   squares), where every mask of one state holds it: a capture made
@@ -453,7 +463,9 @@ pub fn fit_upright_box_along(
 ///   snapped to a face of the smallest rectangle around the footprint of
 ///   the masks' visual hull ([`HULL_CELLS`]³ voxels carved by every mask,
 ///   twice) where one is within [`MAX_FACE_SNAP_DEG`]. Object frames follow
-///   the faces of box-like objects.
+///   the faces of box-like objects. A round object (a state whose vertical
+///   planes a cylinder fits about as well as a box, [`MAX_ROUNDNESS`]) has
+///   no faces: its front is the arc's middle.
 /// - **Size**: the half-diagonal of the smallest box that the planes pin
 ///   down in every direction ([`MIN_BOX_CONDITION`]: an opened part cut by
 ///   the border leaves a box free in height, and its yaw but not its size
@@ -544,37 +556,39 @@ pub fn estimate_object_frame(
     };
     // The front's candidates: the faces of the most compact state's box
     // where the silhouettes pin its yaw down, else those of the smallest
-    // rectangle around the hull's footprint.
+    // rectangle around the hull's footprint, unless a state is round.
     let seen_from = middle_of_cameras_arc(frames.iter().map(|f| f.3.origin() - centre0), &up)
         .unwrap_or_else(|| any_horizontal(&up));
     // A box that the planes leave free along some direction still has its
     // yaw pinned by the planes it has, but not its size.
     let boxes = state_boxes(frames, states, &up, &seen_from);
-    let fitted = most_compact(boxes.iter());
-    let sized = most_compact(boxes.iter().filter(|b| b.condition >= MIN_BOX_CONDITION));
-    let pinned = fitted.filter(|b| b.contrast >= MIN_BOX_CONTRAST);
-    // The box's faces are always taken; the footprint's only within
-    // `MAX_FACE_SNAP_DEG` (as cosines).
-    let (face, min_cos, mut front_from) = match &pinned {
-        Some(b) => (b.axis, -1.0, "silhouettes' box"),
-        None => {
-            (footprint_face(&hull, &up), MAX_FACE_SNAP_DEG.to_radians().cos(), "hull's footprint")
-        }
+    let fitted = most_compact(boxes.iter().map(|(b, _)| b));
+    let sized =
+        most_compact(boxes.iter().map(|(b, _)| b).filter(|b| b.condition >= MIN_BOX_CONDITION));
+    // A round object has no faces: neither its box's nor its footprint's.
+    let round = boxes.iter().any(|&(_, r)| r <= MAX_ROUNDNESS);
+    let pinned = fitted.filter(|b| b.contrast >= MIN_BOX_CONTRAST && !round);
+    // The faces that may give the front, with how near the middle of the
+    // cameras' arc the nearest must be (a cosine): the box's always, the
+    // footprint's within `MAX_FACE_SNAP_DEG`, a round object's none.
+    let faces = match &pinned {
+        Some(b) => Some((b.axis, -1.0, "silhouettes' box")),
+        None if round => None,
+        None => Some((
+            footprint_face(&hull, &up),
+            MAX_FACE_SNAP_DEG.to_radians().cos(),
+            "hull's footprint",
+        )),
     };
-    let faces = [face, up.cross(&face), -face, -up.cross(&face)];
-    // The front: the face nearest the middle of the cameras' arc, where one is
-    // near enough; else that direction itself (a round footprint has no
-    // faces to snap to).
-    let nearest_face = faces
-        .into_iter()
-        .max_by(|a, b| a.dot(&seen_from).total_cmp(&b.dot(&seen_from)))
-        .unwrap_or(face);
-    let front = if nearest_face.dot(&seen_from) >= min_cos {
-        nearest_face
-    } else {
-        front_from = "cameras' arc";
-        seen_from
-    };
+    // The front: that face, else the arc's middle itself.
+    let snapped = faces.and_then(|(face, min_cos, from)| {
+        [face, up.cross(&face), -face, -up.cross(&face)]
+            .into_iter()
+            .max_by(|a, b| a.dot(&seen_from).total_cmp(&b.dot(&seen_from)))
+            .filter(|f| f.dot(&seen_from) >= min_cos)
+            .map(|f| (f, from))
+    });
+    let (front, front_from) = snapped.unwrap_or((seen_from, "cameras' arc"));
     // Object axes in the capture: Z up, Y away from the front.
     let (z, y) = (up, -front);
     let x = y.cross(&z);
@@ -602,8 +616,13 @@ pub fn estimate_object_frame(
 }
 
 /// Each state's upright box ([`fit_upright_box`]), for the states whose
-/// silhouettes fit one.
-fn state_boxes(frames: &[MaskView], states: &[usize], up: &Vec3, start: &Vec3) -> Vec<UprightBox> {
+/// silhouettes fit one, with how round that state is ([`roundness`]).
+fn state_boxes(
+    frames: &[MaskView],
+    states: &[usize],
+    up: &Vec3,
+    start: &Vec3,
+) -> Vec<(UprightBox, f64)> {
     frames_by_state(frames, states)
         .iter()
         .filter_map(|of_state| {
@@ -612,9 +631,49 @@ fn state_boxes(frames: &[MaskView], states: &[usize], up: &Vec3, start: &Vec3) -
                 .filter_map(|&(m, w, h, c)| silhouette_planes(m, w, h, c, up))
                 .flatten()
                 .collect();
-            fit_upright_box(&planes, up, start)
+            let b = fit_upright_box(&planes, up, start)?;
+            Some((b, roundness(&planes, up, start).unwrap_or(f64::INFINITY)))
         })
         .collect()
+}
+
+/// How much better an upright cylinder fits the vertical planes (those
+/// that contain `up`: the left and right edges of the silhouettes) than an
+/// upright box does: the cylinder's root-mean-square distance from them
+/// over the best box's (both least squares on the same planes; the box's
+/// yaw searched). A cylinder of centre `c` and radius `ρ` reaches `n · c +
+/// ρ` along a horizontal normal `n`; a box reaches further at its corners.
+/// A box-like object's planes leave the cylinder far off (ratio ≫ 1); a
+/// round one's fit it as well as any box (≲ 1), whose yaw then says
+/// nothing however sharply its fit picks one (4 views per state give 8
+/// planes, which a box at some yaw can happen to touch closely).
+/// `None` with fewer than 5 vertical planes.
+fn roundness(planes: &[TangentPlane], up: &Vec3, start: &Vec3) -> Option<f64> {
+    let vertical: Vec<&TangentPlane> =
+        planes.iter().filter(|p| p.normal.dot(up).abs() < 1e-6 * p.normal.norm()).collect();
+    if vertical.len() < 5 {
+        return None;
+    }
+    let e1 = (start - up * start.dot(up)).try_normalize(1e-9)?;
+    let e2 = up.cross(&e1);
+    let rms_of = |columns: &dyn Fn(&Vec3) -> Vec<f64>| -> Option<f64> {
+        let k = columns(&vertical[0].normal).len();
+        let a =
+            nalgebra::DMatrix::from_fn(vertical.len(), k, |i, j| columns(&vertical[i].normal)[j]);
+        let b = nalgebra::DVector::from_iterator(vertical.len(), vertical.iter().map(|p| p.offset));
+        let x = a.clone().svd(true, true).solve(&b, 1e-12).ok()?;
+        Some(((&a * &x - &b).norm_squared() / vertical.len() as f64).sqrt())
+    };
+    let cylinder = rms_of(&|n| vec![n.dot(&e1), n.dot(&e2), 1.0])?;
+    let boxed = (0..BOX_YAW_STEPS)
+        .filter_map(|i| {
+            let theta = i as f64 * std::f64::consts::FRAC_PI_2 / BOX_YAW_STEPS as f64;
+            let u1 = e1 * theta.cos() + e2 * theta.sin();
+            let u2 = up.cross(&u1);
+            rms_of(&|n| vec![n.dot(&e1), n.dot(&e2), n.dot(&u1).abs(), n.dot(&u2).abs()])
+        })
+        .fold(f64::INFINITY, f64::min);
+    Some(cylinder / boxed.max(1e-12))
 }
 
 /// The smallest of the states' boxes: the state nearest the rest state, as
@@ -870,6 +929,82 @@ mod tests {
         let want = -Vec3::z().cross(&axis);
         assert!(front.dot(&want) > 1f64.to_radians().cos(), "front {front:?}, want {want:?}");
         assert!((s.scale / half.norm() - 1.0).abs() < 0.02, "size {} for {}", s.scale, half.norm());
+    }
+
+    /// The mask of an upright cylinder (`centre` at mid-height).
+    fn cylinder_mask(camera: &Camera, centre: Vec3, radius: f64, half_height: f64) -> Vec<f32> {
+        let (w, h) = (camera.intrinsics.width as usize, camera.intrinsics.height as usize);
+        (0..w * h)
+            .map(|i| {
+                let ray = camera.ray_through((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                let o = ray.origin - centre;
+                let d = ray.direction;
+                // Between the caps, then inside the circle somewhere there.
+                let (t0, t1) = ((-half_height - o.z) / d.z, (half_height - o.z) / d.z);
+                let (near, far) = (t0.min(t1).max(0.0), t0.max(t1));
+                let (a, b) = (d.x * d.x + d.y * d.y, o.x * d.x + o.y * d.y);
+                let c = o.x * o.x + o.y * o.y - radius * radius;
+                let disc = b * b - a * c;
+                let hit = disc >= 0.0 && {
+                    let (s0, s1) = ((-b - disc.sqrt()) / a, (-b + disc.sqrt()) / a);
+                    s0.max(near) <= s1.min(far)
+                };
+                if hit {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// A cylinder's silhouettes fit a cylinder better than any box, a box's
+    /// the other way round; and a cylinder's front is the middle of the
+    /// cameras' arc, even where some box happens to touch its few planes
+    /// closely at one yaw.
+    #[test]
+    fn a_round_object_has_no_faces_to_give_its_front() {
+        let k = Intrinsics::from_fov(128, 128, 0.9);
+        let centre = Vec3::new(0.1, -0.2, 0.05);
+        let views = [(-60.0f64, 10.0f64), (-35.0, 30.0), (25.0, 20.0), (50.0, 5.0)];
+        let cams: Vec<Camera> = views
+            .iter()
+            .map(|&(az, el)| {
+                let (az, el): (f64, f64) = (az.to_radians(), el.to_radians());
+                let eye =
+                    centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
+                Camera::look_at(k, eye, centre)
+            })
+            .collect();
+        let masks: Vec<Vec<f32>> =
+            cams.iter().map(|c| cylinder_mask(c, centre, 0.4, 0.6)).collect();
+        let planes: Vec<TangentPlane> = masks
+            .iter()
+            .zip(&cams)
+            .flat_map(|(m, c)| silhouette_planes(m, 128, 128, c, &Vec3::z()).expect("planes"))
+            .collect();
+        // These 8 planes happen to pin a box's yaw down...
+        let fit = fit_upright_box(&planes, &Vec3::z(), &Vec3::x()).expect("fit");
+        assert!(fit.contrast >= MIN_BOX_CONTRAST, "contrast {}", fit.contrast);
+        // ...but a cylinder fits them better.
+        let round = roundness(&planes, &Vec3::z(), &Vec3::x()).expect("roundness");
+        assert!(round < MAX_ROUNDNESS, "a cylinder's roundness {round}");
+        let yaw: f64 = 20f64.to_radians();
+        let axis = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
+        let boxed = four_views_planes(centre, axis, Vec3::new(0.5, 0.3, 0.7));
+        let square = roundness(&boxed, &Vec3::z(), &Vec3::x()).expect("roundness");
+        assert!(square > 2.0, "a box's roundness {square}");
+        let frames: Vec<MaskView> =
+            masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 128, 128, c)).collect();
+        let est = estimate_object_frame(&frames, &[0; 4], 1.0, None).expect("estimate");
+        assert_eq!(est.front_from, "cameras' arc");
+        // The cameras stand at azimuths −60° to 50°: the arc's middle is −5°.
+        // (Here the box's faces happen to lie near it; on the test split's
+        // buckets and trash cans a box pinned by a handle or a lid lay 25°–54°
+        // off the front.)
+        let front = est.capture_from_object.rotation * -Vec3::y();
+        let want = Vec3::new((-5f64).to_radians().sin(), -(-5f64).to_radians().cos(), 0.0);
+        assert!(front.dot(&want) > 0.5f64.to_radians().cos(), "front {front:?}, want {want:?}");
     }
 
     /// Without the planes below a box (each view's bottom cut by the
