@@ -10,6 +10,10 @@
 #                                          work folder, not seeded from
 #                                          weights/tiny-next/ (the next
 #                                          --save replaces what is there)
+#   scripts/retrain.sh --ship [WORK_DIR]   copy the finished run (its head
+#                                          refit) into weights/tiny/, the
+#                                          bundled weights: only once it
+#                                          beat them on the test split
 #
 # Stages: data; pre-training on static multi-part objects; the articulated
 # stage initialised from it (one cosine schedule over ART_STEPS steps; a
@@ -26,7 +30,9 @@
 set -euo pipefail
 save=0
 restart=0
+ship=0
 if [ "${1:-}" = "--save" ]; then save=1; shift; fi
+if [ "${1:-}" = "--ship" ]; then ship=1; shift; fi
 if [ "${1:-}" = "--restart" ]; then restart=1; shift; fi
 work=${1:-runs/retrain}
 art=${ART:-target/release/art}
@@ -51,6 +57,28 @@ if [ "$save" = 1 ]; then
   latest=$(ls "$work/articulated/val/"*.png 2>/dev/null | tail -1 || true)
   if [ -n "$latest" ]; then cp "$latest" "$next/val-latest.png"; fi
   echo "saved step $(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["step"])' "$ckpt/state.json") into $next"
+  exit 0
+fi
+
+if [ "$ship" = 1 ]; then
+  refit=$work/refit
+  [ -f "$refit/model.safetensors" ] || { echo "no refit in $work" >&2; exit 1; }
+  rm -rf weights/tiny.tmp && mkdir -p weights/tiny.tmp
+  cp "$refit"/model.safetensors "$refit"/model.json "$refit"/decoder.safetensors \
+    "$refit"/decoder.json "$refit"/refit.json "$refit"/refit.jsonl "$refit"/refit.png \
+    weights/tiny.tmp/
+  cp "$work/articulated/train.json" "$work/articulated/loss.png" "$work/articulated/psnr.png" \
+    weights/tiny.tmp/
+  cp "$work/articulated/metrics.jsonl" weights/tiny.tmp/training-metrics.jsonl
+  if [ -f "$work/pretrain/train.json" ]; then
+    cp "$work/pretrain/train.json" weights/tiny.tmp/pretrain-train.json
+    cp "$work/pretrain/metrics.jsonl" weights/tiny.tmp/pretrain-metrics.jsonl
+  fi
+  latest=$(ls "$work/articulated/val/"*.png 2>/dev/null | tail -1 || true)
+  if [ -n "$latest" ]; then cp "$latest" "weights/tiny.tmp/val-$(basename "$latest" | tr _ -)"; fi
+  rm -rf weights/tiny.old && mv weights/tiny weights/tiny.old && mv weights/tiny.tmp weights/tiny
+  rm -rf weights/tiny.old
+  echo "shipped $refit as weights/tiny (rebuild art: the binary embeds them)"
   exit 0
 fi
 

@@ -321,7 +321,7 @@ impl Trainer {
     ) -> Result<(), TrainError> {
         let end = stop.min(self.cfg.steps);
         // A run folder seeded from committed training state (parameters
-        // with ids, optimizer, step: `weights/tiny-run/resume`) has no exported
+        // with ids, optimizer, step, as session 6's run was) has no exported
         // weights yet; export them, so that `RUN/checkpoint` is a weights
         // folder (`art refit --weights`) even when no step is left to run.
         if self.step > 0 && !self.run.join("checkpoint").join("model.safetensors").is_file() {

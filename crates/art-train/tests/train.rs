@@ -134,8 +134,8 @@ fn a_resumed_run_reaches_the_same_parameters() {
     drop(a); // as if the session ended here
 
     // A run folder seeded with the committed state only (no exported
-    // weights, as `scripts/train_default.sh` seeds it from
-    // `weights/tiny-run/resume`) exports them even with no step left to run.
+    // weights, as session 6's run was seeded from its committed resume
+    // state) exports them even with no step left to run.
     let seeded = root.path().join("seeded").join("checkpoint");
     std::fs::create_dir_all(&seeded).expect("mkdir");
     let saved = split_dir.join("checkpoint");

@@ -89,9 +89,9 @@ fn demo(a: Args, weights_dir: &Path) -> Result<()> {
                 )
             }
         },
-        None => Category::ORIGINAL[(seed % Category::ORIGINAL.len() as u64) as usize],
+        None => Category::ARTICULATED[(seed % Category::ARTICULATED.len() as u64) as usize],
     };
-    let object_seed = (seed / Category::ORIGINAL.len() as u64) % SPLIT_SIZE;
+    let object_seed = (seed / Category::ARTICULATED.len() as u64) % SPLIT_SIZE;
     let dir = art_core::atomic::AtomicDir::create(&a.out)?;
 
     // 1. A test-split object (seeds training never touches).

@@ -41,8 +41,8 @@ pub enum Category {
 
 impl Category {
     /// The first seven articulated categories, those the bundled weights
-    /// were trained on (the demo, the overfit benchmark's seven objects and
-    /// `scripts/train_default.sh` keep to them).
+    /// before session 34 were trained on (the overfit benchmark's seven
+    /// objects and the training-step benchmark keep to them).
     pub const ORIGINAL: [Category; 7] = [
         Category::Laptop,
         Category::Dishwasher,
