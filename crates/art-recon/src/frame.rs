@@ -869,15 +869,30 @@ mod tests {
             .collect()
     }
 
-    /// The silhouettes' tangent planes of an upright box seen from four
-    /// cameras on its front side, 3.5 from its centre.
-    fn four_views_planes(centre: Vec3, axis: Vec3, half: Vec3) -> Vec<TangentPlane> {
+    /// Four views (azimuth from −Y towards +X, elevation, in degrees) on
+    /// an object's front side.
+    const FOUR_VIEWS: [(f64, f64); 4] = [(-60.0, 10.0), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)];
+
+    /// 128² cameras looking at `centre` from 3.5 away, one per view of
+    /// `views` (azimuth, elevation in degrees).
+    fn cameras_around(centre: Vec3, views: &[(f64, f64)]) -> Vec<Camera> {
         let k = Intrinsics::from_fov(128, 128, 0.9);
+        views
+            .iter()
+            .map(|&(az, el)| {
+                let (az, el) = (az.to_radians(), el.to_radians());
+                let eye =
+                    centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
+                Camera::look_at(k, eye, centre)
+            })
+            .collect()
+    }
+
+    /// The silhouettes' tangent planes of an upright box seen from
+    /// [`FOUR_VIEWS`].
+    fn four_views_planes(centre: Vec3, axis: Vec3, half: Vec3) -> Vec<TangentPlane> {
         let mut planes = vec![];
-        for (az, el) in [(-60.0f64, 10.0f64), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)] {
-            let (az, el) = (az.to_radians(), el.to_radians());
-            let eye = centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
-            let cam = Camera::look_at(k, eye, centre);
+        for cam in cameras_around(centre, &FOUR_VIEWS) {
             let mask = box_mask(&cam, centre, axis, half);
             planes.extend(silhouette_planes(&mask, 128, 128, &cam, &Vec3::z()).expect("planes"));
         }
@@ -891,7 +906,6 @@ mod tests {
         let yaw: f64 = 20f64.to_radians();
         let axis = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
         let (centre, half) = (Vec3::new(0.1, -0.2, 0.05), Vec3::new(0.5, 0.3, 0.7));
-        let k = Intrinsics::from_fov(128, 128, 0.9);
         let planes = four_views_planes(centre, axis, half);
         assert_eq!(planes.len(), 16, "the box is inside every image");
         let fit = fit_upright_box(&planes, &Vec3::z(), &Vec3::x()).expect("fit");
@@ -910,15 +924,7 @@ mod tests {
         // The whole estimate: the box's faces give the front (the one
         // nearest the cameras, here the box's −axis₂ face), its
         // half-diagonal the size.
-        let cams: Vec<Camera> = [(-60.0f64, 10.0f64), (-20.0, 30.0), (15.0, 20.0), (50.0, 5.0)]
-            .iter()
-            .map(|&(az, el)| {
-                let (az, el): (f64, f64) = (az.to_radians(), el.to_radians());
-                let eye =
-                    centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
-                Camera::look_at(k, eye, centre)
-            })
-            .collect();
+        let cams = cameras_around(centre, &FOUR_VIEWS);
         let masks: Vec<Vec<f32>> = cams.iter().map(|c| box_mask(c, centre, axis, half)).collect();
         let frames: Vec<MaskView> =
             masks.iter().zip(&cams).map(|(m, c)| (m.as_slice(), 128, 128, c)).collect();
@@ -964,18 +970,9 @@ mod tests {
     /// closely at one yaw.
     #[test]
     fn a_round_object_has_no_faces_to_give_its_front() {
-        let k = Intrinsics::from_fov(128, 128, 0.9);
         let centre = Vec3::new(0.1, -0.2, 0.05);
-        let views = [(-60.0f64, 10.0f64), (-35.0, 30.0), (25.0, 20.0), (50.0, 5.0)];
-        let cams: Vec<Camera> = views
-            .iter()
-            .map(|&(az, el)| {
-                let (az, el): (f64, f64) = (az.to_radians(), el.to_radians());
-                let eye =
-                    centre + Vec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()) * 3.5;
-                Camera::look_at(k, eye, centre)
-            })
-            .collect();
+        let cams =
+            cameras_around(centre, &[(-60.0, 10.0), (-35.0, 30.0), (25.0, 20.0), (50.0, 5.0)]);
         let masks: Vec<Vec<f32>> =
             cams.iter().map(|c| cylinder_mask(c, centre, 0.4, 0.6)).collect();
         let planes: Vec<TangentPlane> = masks
