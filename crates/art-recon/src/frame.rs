@@ -375,17 +375,24 @@ const BOX_YAW_STEPS: usize = 180;
 /// the visual hull leaves open. `None` with fewer than 6 planes or none
 /// that fit.
 pub fn fit_upright_box(planes: &[TangentPlane], up: &Vec3, start: &Vec3) -> Option<UprightBox> {
-    let e1 = (start - up * start.dot(up)).try_normalize(1e-9)?;
-    let e2 = up.cross(&e1);
-    let fits: Vec<UprightBox> = (0..BOX_YAW_STEPS)
-        .filter_map(|i| {
-            let theta = i as f64 * std::f64::consts::FRAC_PI_2 / BOX_YAW_STEPS as f64;
-            fit_upright_box_along(planes, up, &(e1 * theta.cos() + e2 * theta.sin()))
-        })
+    let fits: Vec<UprightBox> = searched_yaws(up, start)?
+        .filter_map(|axis| fit_upright_box_along(planes, up, &axis))
         .collect();
     let worst = fits.iter().map(|b| b.rms).fold(0.0, f64::max);
     let best = fits.into_iter().min_by(|a, b| a.rms.total_cmp(&b.rms))?;
     Some(UprightBox { contrast: worst / best.rms.max(f64::MIN_POSITIVE), ..best })
+}
+
+/// The box fits' first horizontal axes: [`BOX_YAW_STEPS`] over 90° about
+/// `up`, from the horizontal direction `start`; `None` where `start` has no
+/// horizontal part.
+fn searched_yaws(up: &Vec3, start: &Vec3) -> Option<impl Iterator<Item = Vec3>> {
+    let e1 = (start - up * start.dot(up)).try_normalize(1e-9)?;
+    let e2 = up.cross(&e1);
+    Some((0..BOX_YAW_STEPS).map(move |i| {
+        let theta = i as f64 * std::f64::consts::FRAC_PI_2 / BOX_YAW_STEPS as f64;
+        e1 * theta.cos() + e2 * theta.sin()
+    }))
 }
 
 /// [`fit_upright_box`] with the first horizontal axis given (`axis`,
@@ -665,10 +672,8 @@ fn roundness(planes: &[TangentPlane], up: &Vec3, start: &Vec3) -> Option<f64> {
         Some(((&a * &x - &b).norm_squared() / vertical.len() as f64).sqrt())
     };
     let cylinder = rms_of(&|n| vec![n.dot(&e1), n.dot(&e2), 1.0])?;
-    let boxed = (0..BOX_YAW_STEPS)
-        .filter_map(|i| {
-            let theta = i as f64 * std::f64::consts::FRAC_PI_2 / BOX_YAW_STEPS as f64;
-            let u1 = e1 * theta.cos() + e2 * theta.sin();
+    let boxed = searched_yaws(up, start)?
+        .filter_map(|u1| {
             let u2 = up.cross(&u1);
             rms_of(&|n| vec![n.dot(&e1), n.dot(&e2), n.dot(&u1).abs(), n.dot(&u2).abs()])
         })
