@@ -32,11 +32,12 @@ pub struct Args {
     /// art_recon::RefineOptions, e.g. planes_lr=0.02); repeatable.
     #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
     pub refine_set: Vec<String>,
-    /// When to estimate the object frame from the capture (the centre from
-    /// its masks, the size from its widest silhouette, up from the cameras,
-    /// the front they face): `auto` when the capture is not in FORMATS.md's
-    /// object frame, `always`, or `never` (such a capture is then refused).
-    /// The result is recorded in parts.json as `capture_from_object`.
+    /// When to estimate the object frame from the capture (the centre where
+    /// the cameras aim, the size and the front from the box that the
+    /// silhouettes touch, up from the cameras): `auto` when the capture is
+    /// not in FORMATS.md's object frame, `always`, or `never` (such a
+    /// capture is then refused). The result is recorded in parts.json as
+    /// `capture_from_object`.
     #[arg(long, value_enum, default_value_t = Normalise::Auto)]
     pub normalise: Normalise,
     /// The frame of the outputs: `object` (FORMATS.md's, with
