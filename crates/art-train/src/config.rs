@@ -58,6 +58,16 @@ pub struct TrainConfig {
     /// "Free space").
     #[serde(default = "default_free_space_margin")]
     pub free_space_margin: f64,
+    /// Half-width of the frame's scale jitter (beyond the paper): each
+    /// sample of a step is seen in an object frame scaled by a factor drawn
+    /// uniformly from `[1 − j, 1 + j]` (cameras, boxes, pivots, travel and
+    /// depths alike, [`crate::data::TrainSample::scaled`]), so that the
+    /// network reads the object's size from the cameras rather than
+    /// assuming radius 1: `art reconstruct`'s estimated frames are off in
+    /// scale by a few per cent (issue 28). 0 (the default) leaves the
+    /// samples as generated.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub frame_scale_jitter: f64,
     /// Uniform samples (strata) per part along each ray.
     pub samples_per_part: usize,
     /// Importance samples per part along each ray, beyond the paper
@@ -99,6 +109,10 @@ pub struct TrainConfig {
     pub cut_render_gradients: bool,
 }
 
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
 impl TrainConfig {
     /// Defaults for a preset and stage.
     pub fn new(model: ModelConfig, stage: Stage, steps: usize) -> Self {
@@ -113,6 +127,7 @@ impl TrainConfig {
             foreground_rays: 0.8,
             part_depth: false,
             free_space_margin: default_free_space_margin(),
+            frame_scale_jitter: 0.0,
             samples_per_part: 32,
             importance_samples: 32,
             lr: 4e-4,

@@ -67,6 +67,45 @@ pub struct TrainSample {
 }
 
 impl TrainSample {
+    /// The same sample seen in an object frame scaled by `s` (the scale
+    /// jitter, `TrainConfig::frame_scale_jitter`): every camera centre,
+    /// box, pivot and depth is `s` times as far from the origin, prismatic
+    /// travel and limits `s` times as long (normalised by the same radius),
+    /// turns unchanged. The images are the same: the cameras see the same
+    /// object from `s` times as far, at `s` times its size.
+    pub fn scaled(&self, s: f32) -> TrainSample {
+        let scale_camera = |c: &Camera| {
+            let mut c = *c;
+            c.world_from_camera.translation.vector *= s as f64;
+            c
+        };
+        let mut out = self.clone();
+        for v in &mut out.views {
+            v.camera = scale_camera(&v.camera);
+        }
+        for v in &mut out.supervision {
+            v.camera = scale_camera(&v.camera);
+            for (depth, _) in v.surface.iter_mut().flatten().flatten() {
+                *depth *= s;
+            }
+            for depth in v.part_depths.iter_mut().flatten().flatten() {
+                *depth *= s;
+            }
+        }
+        let t = &mut out.targets;
+        let times = |v: &mut [f32; 3]| v.iter_mut().for_each(|x| *x *= s);
+        t.center.iter_mut().for_each(times);
+        t.size.iter_mut().for_each(times);
+        t.pivot.iter_mut().for_each(times);
+        for (k, motion) in t.motion.iter().enumerate() {
+            if *motion == Some(0) {
+                t.dynamics[k].iter_mut().for_each(|x| *x *= s);
+                t.limit[k] *= s;
+            }
+        }
+        out
+    }
+
     /// The bytes its images hold in memory (input views, per-part
     /// supervision texels, depth and part-index maps): what the loader's
     /// cache budget counts.
@@ -407,5 +446,70 @@ mod tests {
         assert_eq!(r.limit, vec![0.0, 2.0, 1.0]);
         assert_eq!(t.pick(&[0, 1, 2]), t);
         assert_eq!(t.pick(&[2]).limit, vec![2.0]);
+    }
+
+    /// A surface point seen by a pixel (camera origin + depth × direction)
+    /// lands at `s` times the point in the scaled sample, and the targets
+    /// scale with it: prismatic travel and limits too, turns not.
+    #[test]
+    fn a_scaled_sample_sees_the_same_surfaces_at_s_times_the_distance() {
+        use art_core::camera::Intrinsics;
+        let camera = Camera::look_at(
+            Intrinsics::from_fov(4, 4, 0.7),
+            art_core::Vec3::new(0.5, -3.5, 1.0),
+            art_core::Vec3::new(0.1, 0.0, 0.2),
+        );
+        let depth = 3.25f32;
+        let sample = TrainSample {
+            dir: PathBuf::from("x"),
+            category: None,
+            views: vec![View { rgb: vec![0.0; 48], camera, state: 0 }],
+            parts: 3,
+            targets: Targets {
+                center: vec![[0.1, 0.2, 0.3]; 3],
+                size: vec![[1.0, 0.5, 0.25]; 3],
+                motion: vec![None, Some(0), Some(1)],
+                axis: vec![[0.0, 0.0, 1.0]; 3],
+                pivot: vec![[0.4, -0.2, 0.1]; 3],
+                dynamics: vec![vec![0.0, 0.0], vec![0.1, 0.3], vec![0.2, 0.05]],
+                limit: vec![0.0, 0.4, 0.25],
+            },
+            supervision: vec![SupervisionView {
+                camera,
+                state: 0,
+                width: 4,
+                height: 4,
+                parts: vec![],
+                surface: Some(vec![Some((depth, 1)); 16]),
+                part_depths: Some(vec![vec![depth; 16]]),
+            }],
+            background: [1.0; 3],
+        };
+        let s = 1.1f32;
+        let scaled = sample.scaled(s);
+        let point = |c: &Camera, d: f32| {
+            let ray = c.ray_through(1.5, 2.5);
+            ray.origin + ray.direction * d as f64
+        };
+        let v = &scaled.supervision[0];
+        let (d, part) = v.surface.as_ref().and_then(|s| s[5]).expect("a depth");
+        assert_eq!(part, 1);
+        let want = point(&camera, depth) * s as f64;
+        assert!((point(&v.camera, d) - want).norm() < 1e-5);
+        let d = v.part_depths.as_ref().expect("part depths")[0][5];
+        assert!((point(&v.camera, d) - want).norm() < 1e-5);
+        let input = &scaled.views[0].camera;
+        assert!((input.origin() - camera.origin() * s as f64).norm() < 1e-9);
+        assert_eq!(input.world_from_camera.rotation, camera.world_from_camera.rotation);
+        let t = &scaled.targets;
+        assert!((t.center[0][2] - 0.3 * s).abs() < 1e-6);
+        assert!((t.size[2][0] - s).abs() < 1e-6);
+        assert!((t.pivot[1][0] - 0.4 * s).abs() < 1e-6);
+        assert_eq!(t.axis, sample.targets.axis);
+        assert!((t.dynamics[1][1] - 0.3 * s).abs() < 1e-6);
+        assert!((t.limit[1] - 0.4 * s).abs() < 1e-6);
+        assert_eq!(t.dynamics[2], sample.targets.dynamics[2]);
+        assert_eq!(t.limit[2], sample.targets.limit[2]);
+        assert_eq!(sample.scaled(1.0).targets, sample.targets);
     }
 }

@@ -480,7 +480,12 @@ fn sample_gradients(
                i: usize|
      -> Result<SampleGradients, TrainError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seeds[i]);
-        let (loss, metrics) = object_losses(net, lpips, &samples[i], cfg, step, &mut rng, device)?;
+        let jittered = (cfg.frame_scale_jitter > 0.0).then(|| {
+            let j = cfg.frame_scale_jitter;
+            samples[i].scaled(rng.random_range(1.0 - j..=1.0 + j) as f32)
+        });
+        let sample = jittered.as_ref().unwrap_or(samples[i].as_ref());
+        let (loss, metrics) = object_losses(net, lpips, sample, cfg, step, &mut rng, device)?;
         let loss = loss / batch;
         let value = loss.clone().into_scalar::<f32>();
         let clock = std::time::Instant::now();

@@ -26,7 +26,7 @@ pub struct Args {
     /// Training stage.
     #[arg(long, value_enum, default_value_t = crate::args::Stage::Articulated)]
     pub stage: crate::args::Stage,
-    /// Start from these model weights (a pre-training checkpoint's model.safetensors; the decoder.safetensors beside it is loaded too).
+    /// Start from these model weights (a pre-training checkpoint's model.safetensors, or a weights folder's; the decoder.safetensors beside it is loaded too, and the network is the one of the model.json beside it, whatever --preset says).
     #[arg(long)]
     pub init: Option<PathBuf>,
     /// Continue the run in --out from its last checkpoint.
@@ -61,6 +61,17 @@ pub struct Args {
     /// little worse (docs/experiments.md, "Per-part depth").
     #[arg(long)]
     pub part_depth: bool,
+    /// Show every sample in an object frame scaled by a random factor in
+    /// [1 − J, 1 + J] (cameras, boxes, joints and depths alike), so that
+    /// the network learns to read the object's size from the cameras
+    /// (default 0: as generated).
+    #[arg(long, default_value_t = 0.0, value_parser = jitter_in_range)]
+    pub frame_scale_jitter: f64,
+    /// Continue trained weights (with --init): `β` at its final value from
+    /// the first step and no half-resolution phase, instead of annealing
+    /// both again from the start of the schedule.
+    #[arg(long)]
+    pub fine_tune: bool,
     /// Upsampling of each plane's grid of tokens (the preset's; `tiny`'s 8
     /// makes 32² planes): 16 gives 64² planes, which fit one object better
     /// and several at once no better (docs/experiments.md, "Plane
@@ -115,7 +126,14 @@ pub fn run(args: Args) -> Result<()> {
 
 fn run_training(a: Args) -> Result<()> {
     use art_train::train::{Stage, TrainConfig, Trainer};
-    let mut model = a.preset.config();
+    // A start from other weights takes their network (model.json beside
+    // them: a refitted model's heads differ from the preset's).
+    let mut model = match &a.init {
+        Some(init) if art_model::checkpoint::config_path(init).is_file() => {
+            art_model::checkpoint::load_config(init)?
+        }
+        _ => a.preset.config(),
+    };
     if let Some(u) = a.plane_upsample {
         model.plane_upsample = u as usize;
     }
@@ -128,6 +146,11 @@ fn run_training(a: Args) -> Result<()> {
     cfg.checkpoint_every = a.checkpoint_every;
     cfg.val_every = a.val_every;
     cfg.part_depth = a.part_depth;
+    cfg.frame_scale_jitter = a.frame_scale_jitter;
+    if a.fine_tune {
+        cfg.inv_beta_start = cfg.inv_beta_end;
+        cfg.low_res_fraction = 0.0;
+    }
     set_loss_weights(&mut cfg.weights, &a.loss_weights)?;
     let device = a.device.open()?.autodiff();
     let mut trainer = Trainer::new(cfg, &a.data, &a.out, a.resume, a.init.as_deref(), device)?;
@@ -154,4 +177,14 @@ fn run_training(a: Args) -> Result<()> {
         println!("no step to run (--stop-at {}): nothing written", a.stop_at.unwrap_or(a.steps));
     }
     Ok(())
+}
+
+/// `--frame-scale-jitter`: a half-width in [0, 0.5].
+fn jitter_in_range(s: &str) -> Result<f64, String> {
+    let j: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if (0.0..=0.5).contains(&j) {
+        Ok(j)
+    } else {
+        Err(format!("{j} is outside [0, 0.5]"))
+    }
 }
