@@ -30,6 +30,15 @@ where
     RangedU64ValueParser::new().range(lo..=hi)
 }
 
+/// A half-width of a jitter, in `[0, 0.5]` (`--frame-scale-jitter`).
+pub fn half_width(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if (0.0..=0.5).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("must be in [0, 0.5], got {v}")),
+        Err(e) => Err(format!("not a number: {e}")),
+    }
+}
+
 /// A finite number above zero (learning rates).
 pub fn positive(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {

@@ -65,7 +65,7 @@ pub struct Args {
     /// [1 − J, 1 + J] (cameras, boxes, joints and depths alike), so that
     /// the network learns to read the object's size from the cameras
     /// (default 0: as generated).
-    #[arg(long, default_value_t = 0.0, value_parser = jitter_in_range)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::args::half_width)]
     pub frame_scale_jitter: f64,
     /// Continue trained weights (with --init): `β` at its final value from
     /// the first step and no half-resolution phase, instead of annealing
@@ -177,14 +177,4 @@ fn run_training(a: Args) -> Result<()> {
         println!("no step to run (--stop-at {}): nothing written", a.stop_at.unwrap_or(a.steps));
     }
     Ok(())
-}
-
-/// `--frame-scale-jitter`: a half-width in [0, 0.5].
-fn jitter_in_range(s: &str) -> Result<f64, String> {
-    let j: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
-    if (0.0..=0.5).contains(&j) {
-        Ok(j)
-    } else {
-        Err(format!("{j} is outside [0, 0.5]"))
-    }
 }
