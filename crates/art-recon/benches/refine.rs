@@ -4,7 +4,9 @@
 //! parts, seed 0, the README's main job): the refinement's seconds, its
 //! steps per second, and the split (the data term before and after, the
 //! forward pass with the losses, backward, optimiser), median over N runs
-//! after one warm-up run.
+//! after one warm-up run. Where a part is unsure of its motion type, the
+//! refinement fits the other type too: twice the steps, counted in the
+//! steps per second.
 //!
 //! `cargo bench -p art-recon --bench refine [-- --runs N] [-- --steps S]`
 //! (default 3 runs of the default steps, `art_recon::DEFAULT_REFINE_STEPS`).
@@ -59,10 +61,18 @@ fn main() {
         let rec = reconstruct(&capture, &weights, &opts).expect("reconstruct");
         let r = rec.refine.expect("refine report");
         let s = r.split;
-        let row =
-            [r.seconds, steps as f64 / r.seconds, s.measure, s.forward, s.backward, s.optimizer];
+        // a part unsure of its motion type is fitted a second time
+        let fits = 1 + usize::from(r.other_kind.is_some());
+        let all_steps = (fits * steps) as f64;
+        let row = [r.seconds, all_steps / r.seconds, s.measure, s.forward, s.backward, s.optimizer];
         if run == 0 {
             println!("warm-up: {:.2} s ({:.2} steps/s)", row[0], row[1]);
+            if let Some(o) = &r.other_kind {
+                println!(
+                    "part_{} unsure of its motion type: fitted as {} too ({} fits of {steps} steps)",
+                    o.part, o.kind, fits
+                );
+            }
             continue;
         }
         println!(

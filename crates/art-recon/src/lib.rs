@@ -33,7 +33,9 @@ pub use pipeline::{
     ProgressFn, ReconOptions, Reconstruction, Timings, Weights, MIN_OBJECT_FRACTION,
     MIN_OBJECT_PIXELS, READ_MAX_SIDE,
 };
-pub use refine::{RefineOptions, RefineReport, RefineSplit, RefineView, DEFAULT_REFINE_STEPS};
+pub use refine::{
+    OtherKind, RefineOptions, RefineReport, RefineSplit, RefineView, DEFAULT_REFINE_STEPS,
+};
 
 use std::path::PathBuf;
 

@@ -175,6 +175,17 @@ fn reconstruct(
             r.end_psnr,
             if r.kept { "" } else { " (not kept)" }
         );
+        if let Some(o) = &r.other_kind {
+            println!(
+                "refine: part_{} unsure of its type ({:.2}), fitted as {} too: data term {:.5}                  against {:.5}, {}",
+                o.part,
+                r.kind_probability.get(o.part).copied().unwrap_or(f64::NAN),
+                o.kind,
+                o.end_loss,
+                o.predicted_end_loss,
+                if o.kept { "kept" } else { "the predicted type kept" }
+            );
+        }
     }
     if args.timings {
         println!(

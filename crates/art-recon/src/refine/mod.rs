@@ -20,7 +20,9 @@
 //! training (off by default, see [`RefineOptions::eikonal_weight`]). Each
 //! part stays inside its box by construction: the renderer and the marching
 //! cubes evaluate a part's field only inside it. Motion types stay as
-//! predicted (trying the other type is not done: it would double the cost).
+//! predicted; optionally, where the network is unsure of one
+//! ([`RefineOptions::other_kind_below`], off by default), the other type is
+//! fitted too and kept if it fits clearly better.
 //!
 //! The data term is measured before and after on a fixed grid of rays of
 //! every view (midpoint samples, no randomness); if the refined value is
@@ -95,6 +97,22 @@ pub struct RefineOptions {
     /// Every `eval_stride`-th pixel along each axis of every view is in the
     /// fixed ray set the data term is measured on before and after.
     pub eval_stride: usize,
+    /// Try the other motion type (prismatic ↔ revolute) for the moving
+    /// part least certain of its type when its probability (the softmax of
+    /// its motion logits) is below this; 0 (the default) never tries. Off
+    /// by default: at 0.95 it swapped 3 of the test split's 560 captures
+    /// (one type better, one worse) and doubled the cost of the 19 % it
+    /// tried, the 5-part storage capture of the Quickstart among them
+    /// (docs/experiments.md, "The other motion type").
+    pub other_kind_below: f64,
+    /// Keep the other type only when its data term on the fixed rays is
+    /// below this share of the predicted type's. With 1 (whichever fits
+    /// better) the motion type got worse more often than better: the other
+    /// type's extra freedom (a revolute pivot, a slide's reach) fits a few
+    /// percent better where it is wrong. On the validation split the swaps
+    /// whose data term fell by 40 % or more were right, the wrong ones fell
+    /// by at most 18 %.
+    pub other_kind_margin: f64,
     pub seed: u64,
 }
 
@@ -116,6 +134,8 @@ impl Default for RefineOptions {
             eikonal_weight: 0.0,
             box_weight: 1.0,
             eval_stride: 4,
+            other_kind_below: 0.0,
+            other_kind_margin: 0.75,
             seed: 0,
         }
     }
@@ -172,10 +192,33 @@ pub struct RefineReport {
     pub end_psnr: f64,
     /// Whether the refined result was kept (`end_loss < start_loss`).
     pub kept: bool,
+    /// Each part's probability of its predicted motion type (1 for the
+    /// base).
+    pub kind_probability: Vec<f64>,
+    /// The fit with one part's motion type swapped, when it was tried
+    /// ([`RefineOptions::other_kind_below`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub other_kind: Option<OtherKind>,
     pub seconds: f64,
     /// Where the seconds went.
     pub split: RefineSplit,
     pub losses: Vec<RefineStep>,
+}
+
+/// The fit with the other motion type for one part.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OtherKind {
+    /// The part's slot (`part_{part}` in parts.json).
+    pub part: usize,
+    /// The type it was tried with.
+    pub kind: String,
+    /// The data term on the fixed rays after the fit with the predicted
+    /// types, and after the fit with this one.
+    pub predicted_end_loss: f64,
+    pub end_loss: f64,
+    /// Whether this fit was kept (its data term below
+    /// [`RefineOptions::other_kind_margin`] × the predicted type's).
+    pub kept: bool,
 }
 
 /// Seconds of each part of [`refine`], summed over the steps.
@@ -386,11 +429,40 @@ fn to_device<const D: usize>(t: Tensor<D>, device: &Device) -> Tensor<D> {
     Tensor::from_data(t.into_data(), device)
 }
 
+/// What one fit of [`fit`] gives: the fitted output, the decoder it was
+/// tuned into (when tuned), the data term's parts on the fixed rays at the
+/// end, and the steps' losses.
+struct Fit {
+    out: ModelOutput,
+    tuned: Option<FieldDecoder>,
+    rgb: f64,
+    mask: f64,
+    losses: Vec<RefineStep>,
+}
+
+/// The capture as [`fit`] uses it: its views, the fixed rays per state,
+/// every view's object pixels, and the render settings the fixed rays are
+/// measured with.
+struct Target<'a> {
+    views: &'a [RefineView<'a>],
+    fixed: Vec<Vec<(usize, usize)>>,
+    foreground: Vec<Vec<usize>>,
+    eval_options: RenderOptions,
+    states: usize,
+}
+
 /// Refines the network's output `out` (planes and articulation of every
 /// part) on the capture's `views` (composited on `background`); returns the
 /// refined output (or `out` itself when refining did not lower the data
 /// term), the decoder to mesh it with (the same one unless fine-tuned), and
 /// the report. `progress` is told each step.
+///
+/// Where the predicted motion type of the least certain moving part is in
+/// doubt ([`RefineOptions::other_kind_below`]), the fit is run a second
+/// time from the same start with that part's type swapped (prismatic ↔
+/// revolute, the same axis, and the same normalised values read as the
+/// other type's), and kept if it fits the capture clearly better
+/// ([`RefineOptions::other_kind_margin`]).
 pub fn refine(
     decoder: &FieldDecoder,
     out: &ModelOutput,
@@ -401,7 +473,6 @@ pub fn refine(
 ) -> Result<(ModelOutput, Option<FieldDecoder>, RefineReport), ReconError> {
     let started = Instant::now();
     let device = out.planes.device();
-    let ad = device.clone().autodiff();
     let states = out.articulation.dynamics.dims()[1];
     if views.is_empty() || views.iter().any(|v| v.state >= states || v.view.mask.is_empty()) {
         return Err(ReconError::Input(format!(
@@ -412,17 +483,6 @@ pub fn refine(
     let kinds = kinds_from_logits(out.articulation.motion_logits.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let slope = sdf_slope(decoder, out, &mut rng);
-    let beta_at = |step: usize| {
-        let p = step as f64 / opts.steps.saturating_sub(1).max(1) as f64;
-        opts.beta_start * (opts.beta_end / opts.beta_start).powf(p.min(1.0))
-    };
-    let eval_options = RenderOptions {
-        samples_per_part: opts.samples_per_part,
-        importance_samples: opts.importance_samples,
-        beta: opts.beta_end,
-        background,
-        ..Default::default()
-    };
     // The fixed rays, per state.
     let stride = opts.eval_stride.max(1);
     let mut fixed = vec![vec![]; states];
@@ -434,17 +494,139 @@ pub fn refine(
             }
         }
     }
+    let target = Target {
+        views,
+        fixed,
+        // Where the random rays come from: every view's object pixels.
+        foreground: views
+            .iter()
+            .map(|v| (0..v.view.mask.len()).filter(|&i| v.view.mask[i] > 0.5).collect())
+            .collect(),
+        eval_options: RenderOptions {
+            samples_per_part: opts.samples_per_part,
+            importance_samples: opts.importance_samples,
+            beta: opts.beta_end,
+            background,
+            ..Default::default()
+        },
+        states,
+    };
     let mut split = RefineSplit::default();
     let clock = Instant::now();
-    let (rgb0, mask0) = measure(decoder, out, &kinds, views, &fixed, &eval_options, &device)?;
+    let (rgb0, mask0) =
+        measure(decoder, out, &kinds, views, &target.fixed, &target.eval_options, &device)?;
     split.measure += clock.elapsed().as_secs_f64();
     let start_loss = rgb0 + opts.mask_weight * mask0;
 
-    // Where the random rays come from: every view's object pixels.
-    let foreground: Vec<Vec<usize>> = views
-        .iter()
-        .map(|v| (0..v.view.mask.len()).filter(|&i| v.view.mask[i] > 0.5).collect())
-        .collect();
+    // The other type's fit draws the same rays as the predicted one's.
+    let rng_other = rng.clone();
+    let mut best = fit(decoder, out, &kinds, &target, opts, &mut rng, &mut split, progress)?;
+    let kind_probability = kind_probabilities(out);
+    let doubtful = (1..kinds.len())
+        .filter(|&p| kind_probability[p] < opts.other_kind_below)
+        .min_by(|&a, &b| kind_probability[a].total_cmp(&kind_probability[b]));
+    let mut other_kind = None;
+    if let Some(part) = doubtful {
+        let swapped = with_kind_swapped(out, part);
+        let mut swapped_kinds = kinds.clone();
+        swapped_kinds[part] = match kinds[part] {
+            Some(JointKind::Prismatic) => Some(JointKind::Revolute),
+            _ => Some(JointKind::Prismatic),
+        };
+        let mut rng = rng_other;
+        let other =
+            fit(decoder, &swapped, &swapped_kinds, &target, opts, &mut rng, &mut split, progress)?;
+        let loss = |f: &Fit| f.rgb + opts.mask_weight * f.mask;
+        let kept = loss(&other) < opts.other_kind_margin * loss(&best);
+        other_kind = Some(OtherKind {
+            part,
+            kind: if swapped_kinds[part] == Some(JointKind::Revolute) {
+                "revolute".into()
+            } else {
+                "prismatic".into()
+            },
+            predicted_end_loss: loss(&best),
+            end_loss: loss(&other),
+            kept,
+        });
+        if kept {
+            best = other;
+        }
+    }
+    let end_loss = best.rgb + opts.mask_weight * best.mask;
+    let kept = end_loss < start_loss;
+    let report = RefineReport {
+        options: opts.clone(),
+        start_loss,
+        end_loss,
+        sdf_slope: slope,
+        start_psnr: psnr(rgb0),
+        end_psnr: psnr(best.rgb),
+        kept,
+        kind_probability,
+        other_kind,
+        seconds: started.elapsed().as_secs_f64(),
+        split,
+        losses: best.losses,
+    };
+    if kept {
+        Ok((best.out, best.tuned, report))
+    } else {
+        Ok((out.clone(), None, report))
+    }
+}
+
+/// Each part's probability of its predicted motion type (the softmax of
+/// its two motion logits at the larger); 1 for the base, which is static.
+pub fn kind_probabilities(out: &ModelOutput) -> Vec<f64> {
+    let logits: Vec<f32> =
+        out.articulation.motion_logits.clone().into_data().iter::<f32>().collect();
+    logits
+        .chunks(2)
+        .enumerate()
+        .map(|(p, l)| {
+            if p == 0 {
+                return 1.0;
+            }
+            let gap = (l[0] as f64 - l[1] as f64).abs();
+            1.0 / (1.0 + (-gap).exp())
+        })
+        .collect()
+}
+
+/// `out` with part `part`'s two motion logits exchanged, so that its type
+/// (the argmax) is the other one.
+fn with_kind_swapped(out: &ModelOutput, part: usize) -> ModelOutput {
+    let logits = &out.articulation.motion_logits;
+    let [p, _] = logits.dims();
+    let mut v: Vec<f32> = logits.clone().into_data().iter::<f32>().collect();
+    v.swap(2 * part, 2 * part + 1);
+    let mut swapped = out.clone();
+    swapped.articulation.motion_logits =
+        Tensor::from_data(TensorData::new(v, [p, 2]), &logits.device());
+    swapped
+}
+
+/// One fit of `out` with the motion types `kinds` on the capture: the
+/// optimisation of [`refine`], then the data term on the fixed rays.
+#[allow(clippy::too_many_arguments)]
+fn fit(
+    decoder: &FieldDecoder,
+    out: &ModelOutput,
+    kinds: &[Option<JointKind>],
+    target: &Target,
+    opts: &RefineOptions,
+    rng: &mut ChaCha8Rng,
+    split: &mut RefineSplit,
+    progress: &dyn Fn(usize, usize),
+) -> Result<Fit, ReconError> {
+    let device = out.planes.device();
+    let ad = device.clone().autodiff();
+    let (views, states) = (target.views, target.states);
+    let beta_at = |step: usize| {
+        let p = step as f64 / opts.steps.saturating_sub(1).max(1) as f64;
+        opts.beta_start * (opts.beta_end / opts.beta_start).powf(p.min(1.0))
+    };
     let a = &out.articulation;
     let mut planes = PlaneParams { planes: param(&out.planes, &ad) };
     let mut pose = PoseParams {
@@ -474,8 +656,9 @@ pub fn refine(
         let mut picks = vec![vec![]; states];
         for i in 0..opts.rays {
             let v = rng.random_range(0..views.len());
-            let pixel = if i < n_fg && !foreground[v].is_empty() {
-                foreground[v][rng.random_range(0..foreground[v].len())]
+            let foreground = &target.foreground[v];
+            let pixel = if i < n_fg && !foreground.is_empty() {
+                foreground[rng.random_range(0..foreground.len())]
             } else {
                 rng.random_range(0..views[v].view.mask.len())
             };
@@ -484,7 +667,7 @@ pub fn refine(
         let options = RenderOptions {
             sampling: art_render::Sampling::Stratified { seed: rng.random() },
             beta: beta_at(step),
-            ..eval_options.clone()
+            ..target.eval_options.clone()
         };
         let zero = || Tensor::<1>::zeros([1], &ad);
         let (mut rgb_loss, mut mask_loss) = (zero(), zero());
@@ -499,7 +682,7 @@ pub fn refine(
                 pose.axis.val(),
                 pose.pivot.val(),
                 values.dynamics.val(),
-                &kinds,
+                kinds,
                 t,
             );
             let r = render(&dec, &parts, &rays_of(views, picks, &ad), &options)?;
@@ -516,7 +699,7 @@ pub fn refine(
             pose.size.val(),
             EIKONAL_POINTS,
             EIKONAL_STEP,
-            &mut rng,
+            rng,
         );
         let boxes = (pose.center.val() - center0.clone()).square().mean().reshape([1])
             + (pose.size.val() - size0.clone()).square().mean().reshape([1]);
@@ -574,28 +757,17 @@ pub fn refine(
     let tuned = tune_decoder.then(|| dec.valid());
     let eval_decoder = tuned.as_ref().unwrap_or(decoder);
     let clock = Instant::now();
-    let (rgb1, mask1) =
-        measure(eval_decoder, &refined, &kinds, views, &fixed, &eval_options, &device)?;
+    let (rgb, mask) = measure(
+        eval_decoder,
+        &refined,
+        kinds,
+        views,
+        &target.fixed,
+        &target.eval_options,
+        &device,
+    )?;
     split.measure += clock.elapsed().as_secs_f64();
-    let end_loss = rgb1 + opts.mask_weight * mask1;
-    let kept = end_loss < start_loss;
-    let report = RefineReport {
-        options: opts.clone(),
-        start_loss,
-        end_loss,
-        sdf_slope: slope,
-        start_psnr: psnr(rgb0),
-        end_psnr: psnr(rgb1),
-        kept,
-        seconds: started.elapsed().as_secs_f64(),
-        split,
-        losses,
-    };
-    if kept {
-        Ok((refined, tuned, report))
-    } else {
-        Ok((out.clone(), None, report))
-    }
+    Ok(Fit { out: refined, tuned, rgb, mask, losses })
 }
 
 #[cfg(test)]

@@ -204,6 +204,7 @@ fn the_joint_values_are_fitted_at_their_own_rate() {
         decoder_lr: None,
         importance_samples: 0,
         eval_stride: 1,
+        other_kind_below: 0.0,
         ..Default::default()
     };
     let value = |out: &ModelOutput| -> f32 {
@@ -218,4 +219,59 @@ fn the_joint_values_are_fitted_at_their_own_rate() {
     let (same, _, _) =
         refine(&decoder, &start, &views, [1.0; 3], &frozen, &|_, _| {}).expect("refine");
     assert_eq!(value(&same), 0.0);
+}
+
+/// A drawer that the network calls a door, unsure (revolute at 0.55): with
+/// the other type tried, the prismatic fit matches the capture and is
+/// kept, and the output says prismatic; with the threshold below the
+/// network's certainty the type stays revolute and nothing else is tried.
+#[test]
+fn a_doubtful_motion_type_is_swapped_when_the_other_fits_better() {
+    let device = Device::flex();
+    device.seed(7);
+    let decoder = sphere_decoder(&device);
+    let planes = Tensor::<5>::random([2, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+    // the drawer slides up (+z) by 0.3; turned about z through the origin
+    // instead, by the same value read as a turn (54°), it swings sideways
+    let lift = |mut out: ModelOutput| {
+        out.articulation.axis = rows(vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0], 3, &device);
+        out
+    };
+    let prepared = capture(&decoder, &lift(drawer(planes.clone(), 0.15, &device)), &device);
+    let views: Vec<RefineView> =
+        prepared.iter().map(|view| RefineView { view, state: 0 }).collect();
+    let mut start = lift(drawer(planes, 0.15, &device));
+    // part 1: revolute (column 1) at probability 1 / (1 + e^-0.2) ≈ 0.55
+    start.articulation.motion_logits = rows(vec![0.0, 1.0, 0.4, 0.6], 2, &device);
+    assert!((kind_probabilities(&start)[1] - 0.55).abs() < 0.01);
+    let opts = RefineOptions {
+        steps: 4,
+        rays: 128,
+        planes_lr: 0.0,
+        articulation_lr: 0.0,
+        values_lr: 0.0,
+        decoder_lr: None,
+        importance_samples: 0,
+        eval_stride: 2,
+        other_kind_below: 0.6,
+        // measured at the capture's β: the prismatic start is the truth
+        beta_start: 0.02,
+        beta_end: 0.02,
+        ..Default::default()
+    };
+    let kind_of_part_1 =
+        |out: &ModelOutput| kinds_from_logits(out.articulation.motion_logits.clone())[1];
+    let (refined, _, report) =
+        refine(&decoder, &start, &views, [1.0; 3], &opts, &|_, _| {}).expect("refine");
+    let other = report.other_kind.clone().expect("the other type was tried");
+    assert_eq!((other.part, other.kind.as_str(), other.kept), (1, "prismatic", true), "{report:?}");
+    assert!(other.end_loss < 0.2 * other.predicted_end_loss, "{report:?}");
+    assert_eq!(kind_of_part_1(&refined), Some(JointKind::Prismatic));
+    assert!(report.kept && report.end_loss == other.end_loss, "{report:?}");
+
+    let sure = RefineOptions { other_kind_below: 0.5, ..opts };
+    let (same, _, report) =
+        refine(&decoder, &start, &views, [1.0; 3], &sure, &|_, _| {}).expect("refine");
+    assert!(report.other_kind.is_none(), "{report:?}");
+    assert_eq!(kind_of_part_1(&same), Some(JointKind::Revolute));
 }
