@@ -177,7 +177,8 @@ fn reconstruct(
         );
         if let Some(o) = &r.other_kind {
             println!(
-                "refine: part_{} unsure of its type ({:.2}), fitted as {} too: data term {:.5}                  against {:.5}, {}",
+                "refine: part_{} unsure of its type ({:.2}), fitted as {} too: data term {:.5} \
+                 against {:.5}, {}",
                 o.part,
                 r.kind_probability.get(o.part).copied().unwrap_or(f64::NAN),
                 o.kind,
