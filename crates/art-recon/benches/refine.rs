@@ -70,7 +70,7 @@ fn main() {
             if let Some(o) = &r.other_kind {
                 println!(
                     "part_{} unsure of its motion type: fitted as {} too ({} fits of {steps} steps)",
-                    o.part, o.kind, fits
+                    o.part, o.kind.as_str(), fits
                 );
             }
             continue;

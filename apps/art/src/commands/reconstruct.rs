@@ -181,7 +181,7 @@ fn reconstruct(
                  against {:.5}, {}",
                 o.part,
                 r.kind_probability.get(o.part).copied().unwrap_or(f64::NAN),
-                o.kind,
+                o.kind.as_str(),
                 o.end_loss,
                 o.predicted_end_loss,
                 if o.kept { "kept" } else { "the predicted type kept" }

@@ -30,6 +30,7 @@
 //! so.
 
 use crate::ReconError;
+use art_core::Motion;
 use art_data::preprocess::PreparedView;
 use art_model::schedule::{CosineForm, WarmupCosine};
 use art_model::ModelOutput;
@@ -211,7 +212,7 @@ pub struct OtherKind {
     /// The part's slot (`part_{part}` in parts.json).
     pub part: usize,
     /// The type it was tried with.
-    pub kind: String,
+    pub kind: Motion,
     /// The data term on the fixed rays after the fit with the predicted
     /// types, and after the fit with this one.
     pub predicted_end_loss: f64,
@@ -440,15 +441,14 @@ struct Fit {
     losses: Vec<RefineStep>,
 }
 
-/// The capture as [`fit`] uses it: its views, the fixed rays per state,
-/// every view's object pixels, and the render settings the fixed rays are
-/// measured with.
+/// The capture as [`fit`] uses it: its views, the fixed rays (one list
+/// per state), every view's object pixels, and the render settings the
+/// fixed rays are measured with.
 struct Target<'a> {
     views: &'a [RefineView<'a>],
     fixed: Vec<Vec<(usize, usize)>>,
     foreground: Vec<Vec<usize>>,
     eval_options: RenderOptions,
-    states: usize,
 }
 
 /// Refines the network's output `out` (planes and articulation of every
@@ -509,7 +509,6 @@ pub fn refine(
             background,
             ..Default::default()
         },
-        states,
     };
     let mut split = RefineSplit::default();
     let clock = Instant::now();
@@ -528,11 +527,7 @@ pub fn refine(
     let mut other_kind = None;
     if let Some(part) = doubtful {
         let swapped = with_kind_swapped(out, part);
-        let mut swapped_kinds = kinds.clone();
-        swapped_kinds[part] = match kinds[part] {
-            Some(JointKind::Prismatic) => Some(JointKind::Revolute),
-            _ => Some(JointKind::Prismatic),
-        };
+        let swapped_kinds = kinds_from_logits(swapped.articulation.motion_logits.clone());
         let mut rng = rng_other;
         let other =
             fit(decoder, &swapped, &swapped_kinds, &target, opts, &mut rng, &mut split, progress)?;
@@ -540,11 +535,7 @@ pub fn refine(
         let kept = loss(&other) < opts.other_kind_margin * loss(&best);
         other_kind = Some(OtherKind {
             part,
-            kind: if swapped_kinds[part] == Some(JointKind::Revolute) {
-                "revolute".into()
-            } else {
-                "prismatic".into()
-            },
+            kind: swapped_kinds[part].map_or(Motion::Static, JointKind::motion),
             predicted_end_loss: loss(&best),
             end_loss: loss(&other),
             kept,
@@ -622,7 +613,7 @@ fn fit(
 ) -> Result<Fit, ReconError> {
     let device = out.planes.device();
     let ad = device.clone().autodiff();
-    let (views, states) = (target.views, target.states);
+    let (views, states) = (target.views, target.fixed.len());
     let beta_at = |step: usize| {
         let p = step as f64 / opts.steps.saturating_sub(1).max(1) as f64;
         opts.beta_start * (opts.beta_end / opts.beta_start).powf(p.min(1.0))
