@@ -93,7 +93,14 @@ pub struct RefineOptions {
     /// refinement does nothing else. Set it for weights trained with it.
     pub eikonal_weight: f64,
     /// Weight of the pull of the boxes (centre and size, object units²)
-    /// towards the prediction.
+    /// towards the prediction. Default 100: a drift of 0.005 in every
+    /// coordinate then costs 0.005, a seventh of the data term's usual end
+    /// (0.037), so the boxes move where the capture asks for it (storage's
+    /// gIoU distance still improves) and not for the little render fit
+    /// that the planes can give as well. At 1 (before) they drifted freely (median 0.002,
+    /// up to 0.008 per coordinate), and a thin part's box moved by 0.005
+    /// loses 0.03 of gIoU; at 1000 the render lost 0.5 dB
+    /// (docs/experiments.md, "The boxes' pull").
     pub box_weight: f64,
     /// Every `eval_stride`-th pixel along each axis of every view is in the
     /// fixed ray set the data term is measured on before and after.
@@ -133,7 +140,7 @@ impl Default for RefineOptions {
             beta_end: 0.005,
             mask_weight: 1.0,
             eikonal_weight: 0.0,
-            box_weight: 1.0,
+            box_weight: 100.0,
             eval_stride: 4,
             other_kind_below: 0.0,
             other_kind_margin: 0.75,
