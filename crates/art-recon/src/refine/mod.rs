@@ -97,9 +97,9 @@ pub struct RefineOptions {
     /// coordinate then costs 0.005, a seventh of the data term's usual end
     /// (0.037), so the boxes move where the capture asks for it (storage's
     /// gIoU distance still improves) and not for the little render fit
-    /// that the planes can give as well. At 1 (before) they drifted freely (median 0.002,
-    /// up to 0.008 per coordinate), and a thin part's box moved by 0.005
-    /// loses 0.03 of gIoU; at 1000 the render lost 0.5 dB
+    /// that the planes can give as well. At 1 (before) they drifted freely
+    /// (median 0.002, up to 0.008 per coordinate), and a thin part's box
+    /// moved by 0.005 loses 0.03 of gIoU; at 1000 the render lost 0.5 dB
     /// (docs/experiments.md, "The boxes' pull").
     pub box_weight: f64,
     /// Every `eval_stride`-th pixel along each axis of every view is in the
@@ -522,7 +522,9 @@ pub fn refine(
     let (rgb0, mask0) =
         measure(decoder, out, &kinds, views, &target.fixed, &target.eval_options, &device)?;
     split.measure += clock.elapsed().as_secs_f64();
-    let start_loss = rgb0 + opts.mask_weight * mask0;
+    // The data term on the fixed rays, as it is compared before and after.
+    let data_term = |rgb: f64, mask: f64| rgb + opts.mask_weight * mask;
+    let start_loss = data_term(rgb0, mask0);
 
     // The other type's fit draws the same rays as the predicted one's.
     let rng_other = rng.clone();
@@ -538,7 +540,7 @@ pub fn refine(
         let mut rng = rng_other;
         let other =
             fit(decoder, &swapped, &swapped_kinds, &target, opts, &mut rng, &mut split, progress)?;
-        let loss = |f: &Fit| f.rgb + opts.mask_weight * f.mask;
+        let loss = |f: &Fit| data_term(f.rgb, f.mask);
         let kept = loss(&other) < opts.other_kind_margin * loss(&best);
         other_kind = Some(OtherKind {
             part,
@@ -551,7 +553,7 @@ pub fn refine(
             best = other;
         }
     }
-    let end_loss = best.rgb + opts.mask_weight * best.mask;
+    let end_loss = data_term(best.rgb, best.mask);
     let kept = end_loss < start_loss;
     let report = RefineReport {
         options: opts.clone(),

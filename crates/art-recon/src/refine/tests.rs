@@ -204,7 +204,6 @@ fn the_joint_values_are_fitted_at_their_own_rate() {
         decoder_lr: None,
         importance_samples: 0,
         eval_stride: 1,
-        other_kind_below: 0.0,
         ..Default::default()
     };
     let value = |out: &ModelOutput| -> f32 {
