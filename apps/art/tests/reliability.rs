@@ -418,6 +418,43 @@ fn without_masks_a_plain_background_is_keyed_out_and_a_cluttered_one_refused() {
 }
 
 #[test]
+fn the_backdrop_behind_a_masked_object_does_not_change_the_reconstruction() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let s = sample(d);
+    // The same capture with every pixel outside the masks black, and
+    // `background` saying so: the network sees the object on white either way.
+    let black = d.join("black");
+    copy_dir(&s, &black);
+    let json_path = black.join("transforms.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).expect("read")).expect("json");
+    json["background"] = serde_json::json!([0.0, 0.0, 0.0]);
+    std::fs::write(&json_path, json.to_string()).expect("write");
+    let mut recoloured = 0;
+    for e in std::fs::read_dir(black.join("images")).expect("ls").flatten() {
+        let mask = image::open(s.join("masks").join(e.file_name())).expect("mask").to_luma8();
+        let mut img = image::open(e.path()).expect("image").to_rgb8();
+        for (x, y, p) in img.enumerate_pixels_mut() {
+            if mask.get_pixel(x, y)[0] == 0 {
+                *p = image::Rgb([0, 0, 0]);
+                recoloured += 1;
+            }
+        }
+        img.save(e.path()).expect("save");
+    }
+    assert!(recoloured > 0);
+    for (capture, out) in [(&s, "rec"), (&black, "rec-black")] {
+        ok(d, &["reconstruct", capture.to_str().expect("utf-8"), "--mesh-res", "16", "-o", out]);
+    }
+    let read = |out: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(out).join("parts.json")).expect("p"))
+            .expect("json")
+    };
+    assert_eq!(read("rec")["parts"], read("rec-black")["parts"]);
+}
+
+#[test]
 fn cameras_moved_or_scaled_out_of_the_object_frame_are_normalised_or_refused() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();

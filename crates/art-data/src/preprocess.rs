@@ -2,12 +2,25 @@
 //! "Inference details"): find the object's box in each image from its mask,
 //! crop a square around the box's longer side that keeps the whole
 //! foreground, resize it to the model's input size, and adjust the
-//! intrinsics to match. The object is composited on the capture's
-//! background, so the network always sees the same kind of picture whatever
-//! the capture's resolution.
+//! intrinsics to match. The object is composited on white
+//! ([`INPUT_BACKGROUND`]) whatever the capture's own backdrop, so the network
+//! always sees the same kind of picture whatever the capture's resolution and
+//! background.
 
 use art_core::camera::Camera;
 use art_core::formats::capture::FrameImage;
+
+/// The colour every input view is composited on ([`prepare_view`]),
+/// whatever the capture's `background`. The object's mask is known (given,
+/// or keyed out of a plain backdrop), so the backdrop tells the network
+/// nothing, and a dark one hides a dark object's outline and shading. White
+/// is the backdrop that the bundled weights saw most in training (every
+/// plain sample, 3 in 10 of the random-looks ones, which were shown on
+/// their own). On the test split rendered with random looks, the part and
+/// joint metrics' shift from plain looks fell by half or more with it: gIoU
+/// distance +15.4 % → +6.2 %, axis error +22.8 % → +10.5 %
+/// (docs/experiments.md, "The backdrop of the network's inputs").
+pub const INPUT_BACKGROUND: [f32; 3] = [1.0, 1.0, 1.0];
 
 /// Extra room around the foreground box, as a fraction of its longer side.
 pub const CROP_MARGIN: f64 = 0.04;
@@ -139,10 +152,12 @@ pub fn crop_window(mask: &[f32], width: usize, height: usize) -> (f64, f64, f64)
     (cx - side * 0.5, cy - side * 0.5, side)
 }
 
-/// Crops, composites and resizes one frame to `size × size`. Each output
-/// pixel averages a grid of bilinear taps over its footprint in the source
-/// (an area filter when shrinking, bilinear when enlarging); outside the
-/// image is background.
+/// Crops, composites on [`INPUT_BACKGROUND`] and resizes one frame to
+/// `size × size`. Each output pixel averages a grid of bilinear taps over
+/// its footprint in the source (an area filter when shrinking, bilinear when
+/// enlarging); outside the image is [`INPUT_BACKGROUND`]. `background`, the
+/// capture's own backdrop, only keys out the mask of a frame that has none
+/// ([`frame_mask`]).
 pub fn prepare_view(
     img: &FrameImage,
     camera: &Camera,
@@ -151,6 +166,7 @@ pub fn prepare_view(
 ) -> PreparedView {
     let (w, h) = (img.width as usize, img.height as usize);
     let (mask, _) = frame_mask(img, background);
+    let background = INPUT_BACKGROUND;
     let (x0, y0, side) = crop_window(&mask, w, h);
     let scale = size as f64 / side;
     // Object on background in the source.
@@ -285,6 +301,32 @@ mod tests {
         let mid = 16 * 32 + 16;
         assert!(p.mask[mid] > 0.99 && p.mask[0] < 0.01);
         assert!((p.rgb[mid] - 0.8).abs() < 1e-3);
+    }
+
+    #[test]
+    fn every_view_is_composited_on_white_whatever_its_backdrop() {
+        let cam = Camera::look_at(
+            Intrinsics::from_fov(64, 64, 0.8),
+            Vec3::new(0.0, -3.0, 0.5),
+            Vec3::zeros(),
+        );
+        let on_white = disc_image(64, 64, 30.0, 34.0, 12.0);
+        let mut on_black = on_white.clone();
+        let mask = on_black.mask.clone().expect("mask");
+        for (i, &m) in mask.iter().enumerate() {
+            if m == 0.0 {
+                on_black.rgb[3 * i..3 * i + 3].copy_from_slice(&[0.0; 3]);
+            }
+        }
+        let want = prepare_view(&on_white, &cam, [1.0; 3], 32);
+        assert_eq!(want.rgb[0], INPUT_BACKGROUND[0]);
+        // With its mask, and with the mask keyed out of the black backdrop.
+        let got = prepare_view(&on_black, &cam, [0.0; 3], 32);
+        assert_eq!(got.rgb, want.rgb);
+        on_black.mask = None;
+        let keyed = prepare_view(&on_black, &cam, [0.0; 3], 32);
+        assert_eq!(keyed.mask, want.mask);
+        assert_eq!(keyed.rgb, want.rgb);
     }
 
     #[test]
