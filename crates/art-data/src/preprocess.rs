@@ -166,15 +166,14 @@ pub fn prepare_view(
 ) -> PreparedView {
     let (w, h) = (img.width as usize, img.height as usize);
     let (mask, _) = frame_mask(img, background);
-    let background = INPUT_BACKGROUND;
     let (x0, y0, side) = crop_window(&mask, w, h);
     let scale = size as f64 / side;
-    // Object on background in the source.
+    // Object on white in the source.
     let comp: Vec<f32> = (0..w * h)
         .flat_map(|i| {
             let m = mask[i];
             let p = &img.rgb[3 * i..3 * i + 3];
-            [0, 1, 2].map(|k| p[k] * m + background[k] * (1.0 - m))
+            [0, 1, 2].map(|k| p[k] * m + INPUT_BACKGROUND[k] * (1.0 - m))
         })
         .collect();
     let taps = ((side / size as f64).ceil() as usize).clamp(1, 8);
@@ -191,7 +190,7 @@ pub fn prepare_view(
                 let wgt = wx * wy;
                 if sx < 0.0 || sy < 0.0 || sx >= w as f64 || sy >= h as f64 {
                     for k in 0..3 {
-                        rgb[k] += wgt * background[k];
+                        rgb[k] += wgt * INPUT_BACKGROUND[k];
                     }
                     continue;
                 }
