@@ -49,6 +49,14 @@ fn sample(dir: &Path) -> PathBuf {
     std::fs::read_dir(&g).expect("ls").flatten().next().expect("sample").path()
 }
 
+/// Rewrites the JSON file at `path` as `edit` changes it.
+fn edit_json(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("json");
+    edit(&mut json);
+    std::fs::write(path, json.to_string()).expect("write");
+}
+
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).expect("mkdir");
     for e in std::fs::read_dir(from).expect("ls").flatten() {
@@ -384,13 +392,11 @@ fn without_masks_a_plain_background_is_keyed_out_and_a_cluttered_one_refused() {
     // The capture without its masks (no mask_path; the images have no alpha).
     let nomask = d.join("nomask");
     copy_dir(&s, &nomask);
-    let json_path = nomask.join("transforms.json");
-    let mut json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json_path).expect("read")).expect("json");
-    for f in json["frames"].as_array_mut().expect("frames") {
-        f.as_object_mut().expect("frame").remove("mask_path");
-    }
-    std::fs::write(&json_path, json.to_string()).expect("write");
+    edit_json(&nomask.join("transforms.json"), |json| {
+        for f in json["frames"].as_array_mut().expect("frames") {
+            f.as_object_mut().expect("frame").remove("mask_path");
+        }
+    });
     std::fs::remove_dir_all(nomask.join("masks")).expect("rm masks");
     let out = art_in(d, &["reconstruct", "nomask", "-o", "plain-rec"]);
     let err = String::from_utf8_lossy(&out.stderr);
@@ -426,11 +432,9 @@ fn the_backdrop_behind_a_masked_object_does_not_change_the_reconstruction() {
     // `background` saying so: the network sees the object on white either way.
     let black = d.join("black");
     copy_dir(&s, &black);
-    let json_path = black.join("transforms.json");
-    let mut json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json_path).expect("read")).expect("json");
-    json["background"] = serde_json::json!([0.0, 0.0, 0.0]);
-    std::fs::write(&json_path, json.to_string()).expect("write");
+    edit_json(&black.join("transforms.json"), |json| {
+        json["background"] = serde_json::json!([0.0, 0.0, 0.0]);
+    });
     let mut recoloured = 0;
     for e in std::fs::read_dir(black.join("images")).expect("ls").flatten() {
         let mask = image::open(s.join("masks").join(e.file_name())).expect("mask").to_luma8();
@@ -467,17 +471,14 @@ fn cameras_moved_or_scaled_out_of_the_object_frame_are_normalised_or_refused() {
     ] {
         let c = d.join(name);
         copy_dir(&s, &c);
-        let json_path = c.join("transforms.json");
-        let mut json: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json_path).expect("read"))
-                .expect("json");
-        for f in json["frames"].as_array_mut().expect("frames") {
-            for row in 0..3 {
-                let t = f["transform_matrix"][row][3].as_f64().expect("number");
-                f["transform_matrix"][row][3] = serde_json::json!(edit(t));
+        edit_json(&c.join("transforms.json"), |json| {
+            for f in json["frames"].as_array_mut().expect("frames") {
+                for row in 0..3 {
+                    let t = f["transform_matrix"][row][3].as_f64().expect("number");
+                    f["transform_matrix"][row][3] = serde_json::json!(edit(t));
+                }
             }
-        }
-        std::fs::write(&json_path, json.to_string()).expect("write");
+        });
         // Refused where normalising is not allowed, with nothing written.
         let out = format!("{name}-refused");
         let err = fails(d, &["reconstruct", name, "--normalise", "never", "-o", &out]);

@@ -277,14 +277,15 @@ mod tests {
         FrameImage { width: w, height: h, rgb, mask: Some(mask) }
     }
 
+    /// A `w × h` camera 3 in front of the origin, looking at it.
+    fn camera(w: u32, h: u32) -> Camera {
+        Camera::look_at(Intrinsics::from_fov(w, h, 0.8), Vec3::new(0.0, -3.0, 0.5), Vec3::zeros())
+    }
+
     #[test]
     fn crop_keeps_the_foreground_and_intrinsics_follow() {
         let img = disc_image(200, 100, 150.0, 40.0, 20.0);
-        let cam = Camera::look_at(
-            Intrinsics::from_fov(200, 100, 0.8),
-            Vec3::new(0.0, -3.0, 0.5),
-            Vec3::zeros(),
-        );
+        let cam = camera(200, 100);
         let p = prepare_view(&img, &cam, [1.0; 3], 32);
         let (x0, y0, side) = p.crop;
         assert!(x0 <= 130.0 && y0 <= 20.0 && x0 + side >= 170.0 && y0 + side >= 60.0);
@@ -304,11 +305,7 @@ mod tests {
 
     #[test]
     fn every_view_is_composited_on_white_whatever_its_backdrop() {
-        let cam = Camera::look_at(
-            Intrinsics::from_fov(64, 64, 0.8),
-            Vec3::new(0.0, -3.0, 0.5),
-            Vec3::zeros(),
-        );
+        let cam = camera(64, 64);
         let on_white = disc_image(64, 64, 30.0, 34.0, 12.0);
         let mut on_black = on_white.clone();
         let mask = on_black.mask.clone().expect("mask");
@@ -332,16 +329,8 @@ mod tests {
     fn the_same_object_at_two_resolutions_gives_the_same_input() {
         let small = disc_image(64, 64, 30.0, 34.0, 12.0);
         let large = disc_image(256, 256, 120.0, 136.0, 48.0);
-        let cam_s = Camera::look_at(
-            Intrinsics::from_fov(64, 64, 0.8),
-            Vec3::new(0.0, -3.0, 0.5),
-            Vec3::zeros(),
-        );
-        let cam_l = Camera::look_at(
-            Intrinsics::from_fov(256, 256, 0.8),
-            Vec3::new(0.0, -3.0, 0.5),
-            Vec3::zeros(),
-        );
+        let cam_s = camera(64, 64);
+        let cam_l = camera(256, 256);
         let a = prepare_view(&small, &cam_s, [1.0; 3], 32);
         let b = prepare_view(&large, &cam_l, [1.0; 3], 32);
         let diff = a.mask.iter().zip(&b.mask).map(|(x, y)| (x - y).abs()).sum::<f32>()

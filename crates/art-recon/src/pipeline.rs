@@ -11,7 +11,7 @@ use art_core::formats::capture::Capture;
 use art_core::kinematics::physical_from_normalised;
 use art_core::{Aabb, ArticulatedObject, Joint, JointKind, Part, TriMesh, UnitVec3, Vec3};
 use art_data::preprocess::{
-    border_colour, frame_mask, prepare_view, touches_border, INPUT_BACKGROUND, UNIFORM_BORDER_SHARE,
+    border_colour, frame_mask, prepare_view, touches_border, UNIFORM_BORDER_SHARE,
 };
 use art_mesh::{
     bake_texture, box_mesh, colorize, extract_mesh, is_degenerate, CleanOptions,
@@ -578,8 +578,7 @@ pub fn reconstruct(
                 .map(|(view, f)| RefineView { view, state: f.state })
                 .collect();
             let progress = |done, all| opts.progress.report("refining", done, all);
-            let (out, tuned, report) =
-                refine(&weights.decoder, &out, &targets, INPUT_BACKGROUND, ropts, &progress)?;
+            let (out, tuned, report) = refine(&weights.decoder, &out, &targets, ropts, &progress)?;
             if !report.kept {
                 warnings.push(format!(
                     "--refine did not lower the loss on the capture ({:.5} → {:.5}); kept the \

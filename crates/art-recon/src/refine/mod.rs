@@ -31,7 +31,7 @@
 
 use crate::ReconError;
 use art_core::Motion;
-use art_data::preprocess::PreparedView;
+use art_data::preprocess::{PreparedView, INPUT_BACKGROUND};
 use art_model::schedule::{CosineForm, WarmupCosine};
 use art_model::ModelOutput;
 use art_render::field::{eikonal_loss, EIKONAL_POINTS, EIKONAL_STEP};
@@ -241,7 +241,7 @@ pub struct RefineSplit {
 }
 
 /// One view of the capture as the refinement sees it: the network's input
-/// crop (image on the background, object mask, camera) and its state.
+/// crop (image on [`INPUT_BACKGROUND`], object mask, camera) and its state.
 #[derive(Debug, Clone, Copy)]
 pub struct RefineView<'a> {
     pub view: &'a PreparedView,
@@ -459,7 +459,8 @@ struct Target<'a> {
 }
 
 /// Refines the network's output `out` (planes and articulation of every
-/// part) on the capture's `views` (composited on `background`); returns the
+/// part) on the capture's `views` (composited on [`INPUT_BACKGROUND`], as
+/// every prepared view is, and rendered on it); returns the
 /// refined output (or `out` itself when refining did not lower the data
 /// term), the decoder to mesh it with (the same one unless fine-tuned), and
 /// the report. `progress` is told each step.
@@ -474,7 +475,6 @@ pub fn refine(
     decoder: &FieldDecoder,
     out: &ModelOutput,
     views: &[RefineView],
-    background: [f32; 3],
     opts: &RefineOptions,
     progress: &dyn Fn(usize, usize),
 ) -> Result<(ModelOutput, Option<FieldDecoder>, RefineReport), ReconError> {
@@ -513,7 +513,7 @@ pub fn refine(
             samples_per_part: opts.samples_per_part,
             importance_samples: opts.importance_samples,
             beta: opts.beta_end,
-            background,
+            background: INPUT_BACKGROUND,
             ..Default::default()
         },
     };

@@ -106,8 +106,7 @@ fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
     };
     let steps = std::cell::Cell::new(0);
     let (refined, tuned, report) =
-        refine(&decoder, &start, &views, [1.0; 3], &opts, &|done, _| steps.set(done))
-            .expect("refine");
+        refine(&decoder, &start, &views, &opts, &|done, _| steps.set(done)).expect("refine");
     assert_eq!(steps.get(), 40);
     assert_eq!(report.losses.len(), 40);
     assert!(tuned.is_none());
@@ -118,8 +117,7 @@ fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
     assert!(moved > 0.0);
 
     let none = RefineOptions { steps: 0, ..opts };
-    let (same, _, report) =
-        refine(&decoder, &start, &views, [1.0; 3], &none, &|_, _| {}).expect("refine");
+    let (same, _, report) = refine(&decoder, &start, &views, &none, &|_, _| {}).expect("refine");
     assert!(!report.kept && report.end_loss == report.start_loss, "{report:?}");
     let moved: f32 = (same.planes - start.planes).abs().sum().into_scalar();
     assert_eq!(moved, 0.0);
@@ -209,14 +207,12 @@ fn the_joint_values_are_fitted_at_their_own_rate() {
     let value = |out: &ModelOutput| -> f32 {
         out.articulation.dynamics.clone().into_data().iter::<f32>().nth(1).expect("part 1")
     };
-    let (refined, _, report) =
-        refine(&decoder, &start, &views, [1.0; 3], &opts, &|_, _| {}).expect("refine");
+    let (refined, _, report) = refine(&decoder, &start, &views, &opts, &|_, _| {}).expect("refine");
     assert!(report.kept, "{report:?}");
     let moved = value(&refined);
     assert!((moved - truth).abs() < 0.5 * truth, "slid to {moved}, the capture's {truth}");
     let frozen = RefineOptions { values_lr: 0.0, ..opts };
-    let (same, _, _) =
-        refine(&decoder, &start, &views, [1.0; 3], &frozen, &|_, _| {}).expect("refine");
+    let (same, _, _) = refine(&decoder, &start, &views, &frozen, &|_, _| {}).expect("refine");
     assert_eq!(value(&same), 0.0);
 }
 
@@ -260,8 +256,7 @@ fn a_doubtful_motion_type_is_swapped_when_the_other_fits_better() {
     };
     let kind_of_part_1 =
         |out: &ModelOutput| kinds_from_logits(out.articulation.motion_logits.clone())[1];
-    let (refined, _, report) =
-        refine(&decoder, &start, &views, [1.0; 3], &opts, &|_, _| {}).expect("refine");
+    let (refined, _, report) = refine(&decoder, &start, &views, &opts, &|_, _| {}).expect("refine");
     let other = report.other_kind.clone().expect("the other type was tried");
     assert_eq!((other.part, other.kind.as_str(), other.kept), (1, "prismatic", true), "{report:?}");
     assert!(other.end_loss < 0.2 * other.predicted_end_loss, "{report:?}");
@@ -269,8 +264,7 @@ fn a_doubtful_motion_type_is_swapped_when_the_other_fits_better() {
     assert!(report.kept && report.end_loss == other.end_loss, "{report:?}");
 
     let sure = RefineOptions { other_kind_below: 0.5, ..opts };
-    let (same, _, report) =
-        refine(&decoder, &start, &views, [1.0; 3], &sure, &|_, _| {}).expect("refine");
+    let (same, _, report) = refine(&decoder, &start, &views, &sure, &|_, _| {}).expect("refine");
     assert!(report.other_kind.is_none(), "{report:?}");
     assert_eq!(kind_of_part_1(&same), Some(JointKind::Revolute));
 }
