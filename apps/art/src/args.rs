@@ -30,6 +30,16 @@ where
     RangedU64ValueParser::new().range(lo..=hi)
 }
 
+/// An angle in degrees, in `[0, 45]` (`--axis-snap`: beyond 45° every axis
+/// is near a frame axis).
+pub fn snap_degrees(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if (0.0..=45.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("must be in [0, 45] degrees, got {v}")),
+        Err(e) => Err(format!("expected a number of degrees: {e}")),
+    }
+}
+
 /// A half-width of a jitter, in `[0, 0.5]` (`--frame-scale-jitter`).
 pub fn half_width(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {

@@ -446,6 +446,11 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
         assert_eq!(u.child, format!("part_{k}"));
         assert_eq!(u.kind, Some(j.kind));
         assert!((u.axis - j.axis.into_inner()).norm() < 1e-9 && (u.origin - j.pivot).norm() < 1e-9);
+        // `--axis-snap`'s default (25°): an axis is on a frame axis, or far
+        // from every one.
+        let a = j.axis.into_inner();
+        let off_deg = a.amax().min(1.0).acos().to_degrees();
+        assert!(off_deg == 0.0 || off_deg > 25.0, "part_{k}: axis {a:?} is {off_deg}° off");
     }
     // mesh_report.json: one entry per part, naming its mesh as parts.json does.
     let report: serde_json::Value = serde_json::from_str(
@@ -490,6 +495,9 @@ fn reconstruct_a_generated_sample_with_the_bundled_weights() {
     let err =
         fails(&["reconstruct", s(&sample), "--refine", "--refine-set", "nope=1", "-o", s(&bad)]);
     assert!(err.contains("no such setting"), "{err}");
+    assert!(!bad.exists());
+    let err = fails(&["reconstruct", s(&sample), "--axis-snap", "50", "-o", s(&bad)]);
+    assert!(err.contains("--axis-snap") && err.contains("[0, 45]"), "{err}");
     assert!(!bad.exists());
     // And it can be scored.
     let json = dir.path().join("metrics.json");

@@ -29,9 +29,9 @@ pub use field::{
     FIELD_CONFIG_KEY,
 };
 pub use pipeline::{
-    load_weights, object_from_output, reconstruct, Normalise, PartCount, PartMeshProfile, Progress,
-    ProgressFn, ReconOptions, Reconstruction, Timings, Weights, MIN_OBJECT_FRACTION,
-    MIN_OBJECT_PIXELS, READ_MAX_SIDE,
+    load_weights, object_from_output, reconstruct, snap_axis, Normalise, PartCount,
+    PartMeshProfile, Progress, ProgressFn, ReconOptions, Reconstruction, Timings, Weights,
+    DEFAULT_AXIS_SNAP_DEG, MIN_OBJECT_FRACTION, MIN_OBJECT_PIXELS, READ_MAX_SIDE,
 };
 pub use refine::{
     OtherKind, RefineOptions, RefineReport, RefineSplit, RefineView, DEFAULT_REFINE_STEPS,

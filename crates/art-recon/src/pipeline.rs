@@ -59,6 +59,10 @@ pub struct ReconOptions {
     pub normalise: Normalise,
     /// The capture's up direction, when known (`--up`); else estimated.
     pub up: Option<art_core::Vec3>,
+    /// Joint axes predicted within this many degrees of an axis of the
+    /// object frame are turned onto it ([`snap_axis`], `--axis-snap`); 0
+    /// leaves them as predicted.
+    pub axis_snap_deg: f64,
 }
 
 /// When `art reconstruct` estimates the object frame
@@ -112,6 +116,7 @@ impl Default for ReconOptions {
             refine: None,
             normalise: Normalise::Auto,
             up: None,
+            axis_snap_deg: DEFAULT_AXIS_SNAP_DEG,
         }
     }
 }
@@ -299,6 +304,56 @@ pub fn object_from_output(
         })
         .collect();
     ArticulatedObject { radius: cfg.radius, category: None, parts, capture_from_object: None }
+}
+
+/// `--axis-snap`'s default, in degrees (docs/experiments.md, "Axes onto the
+/// object frame").
+pub const DEFAULT_AXIS_SNAP_DEG: f64 = 25.0;
+
+/// A joint axis turned onto the nearest axis of the object frame (±X, ±Y
+/// or ±Z, the sign kept so that opening stays positive) when it lies within
+/// `max_deg` of it; otherwise unchanged. Beyond the paper, which regresses
+/// the axis freely: the object frame (FORMATS.md: +Z up, front −Y) is the
+/// frame of the object's own faces, and the joints of the articulated
+/// things people make (hinges, slides, lids) run along those faces, so a
+/// prediction a few degrees off one of its axes is the network's error,
+/// not the object's. An axis further from every frame axis than `max_deg`
+/// is left free (a tilted lever).
+pub fn snap_axis(axis: &Vec3, max_deg: f64) -> Vec3 {
+    let Some(unit) = axis.try_normalize(1e-12) else { return *axis };
+    let i = unit.iamax();
+    if unit[i].abs() < max_deg.to_radians().cos() {
+        return *axis;
+    }
+    let mut snapped = Vec3::zeros();
+    snapped[i] = unit[i].signum();
+    snapped
+}
+
+/// [`snap_axis`] on every part's axis; where an axis turns, it turns about
+/// the point of its line nearest the part's box centre, which becomes the
+/// pivot (a pivot is any point of the axis line: FORMATS.md), so that the
+/// line still passes where it did by the part. Turning it about the
+/// predicted pivot instead, which may lie far along the line, moved the
+/// line by the part (validation: the pivot error +39 %).
+fn snap_axes(art: &mut Articulation, max_deg: f64) {
+    let (axes, pivots, centres) = (rows(&art.axis), rows(&art.pivot), rows(&art.center));
+    let v3 = |r: &[f64]| Vec3::new(r[0], r[1], r[2]);
+    let (mut axis, mut pivot) = (vec![], vec![]);
+    for k in 0..axes.len() {
+        let (a, p) = (v3(&axes[k]), v3(&pivots[k]));
+        let snapped = snap_axis(&a, max_deg);
+        let p = match a.try_normalize(1e-12) {
+            Some(unit) if snapped != a => p + unit * (v3(&centres[k]) - p).dot(&unit),
+            _ => p,
+        };
+        axis.extend([snapped.x, snapped.y, snapped.z].map(|x| x as f32));
+        pivot.extend([p.x, p.y, p.z].map(|x| x as f32));
+    }
+    let device = art.axis.device();
+    let n = axes.len();
+    art.axis = Tensor::from_data(burn::tensor::TensorData::new(axis, [n, 3]), &device);
+    art.pivot = Tensor::from_data(burn::tensor::TensorData::new(pivot, [n, 3]), &device);
 }
 
 /// Longest image side kept when reading a capture: larger images are
@@ -566,10 +621,13 @@ pub fn reconstruct(
             cfg.slots, cfg.slots
         )));
     }
-    let out = weights.model.forward(&views, parts)?;
+    let mut out = weights.model.forward(&views, parts)?;
+    if opts.axis_snap_deg > 0.0 {
+        snap_axes(&mut out.articulation, opts.axis_snap_deg);
+    }
     let t_fwd = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let (out, tuned, refine_report) = match &opts.refine {
+    let (mut out, tuned, refine_report) = match &opts.refine {
         None => (out, None, None),
         Some(ropts) => {
             let targets: Vec<RefineView> = prepared
@@ -589,6 +647,11 @@ pub fn reconstruct(
             (out, tuned, Some(report))
         }
     };
+    // The refinement moves the axes too: one snapped before it leaves it
+    // by a fraction of a degree (validation: +0.14°), which is turned back.
+    if opts.axis_snap_deg > 0.0 && refine_report.is_some() {
+        snap_axes(&mut out.articulation, opts.axis_snap_deg);
+    }
     let decoder = tuned.as_ref().unwrap_or(&weights.decoder);
     let t_refine = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
@@ -715,6 +778,41 @@ mod tests {
             existence: Tensor::zeros([2], device),
             limit: limit.map(|u| t2(vec![0.0, u], 1)),
         }
+    }
+
+    #[test]
+    fn an_axis_near_a_frame_axis_is_turned_onto_it_and_a_tilted_one_is_left() {
+        let turned = |deg: f64| {
+            let t = deg.to_radians();
+            Vec3::new(t.sin(), 0.0, -t.cos())
+        };
+        // 9° off −Z: onto −Z (its sign kept).
+        assert_eq!(snap_axis(&turned(9.0), 10.0), Vec3::new(0.0, 0.0, -1.0));
+        // 11° off: left as it is; and a limit of 0 never snaps.
+        assert_eq!(snap_axis(&turned(11.0), 10.0), turned(11.0));
+        assert_eq!(snap_axis(&turned(1.0), 0.0), turned(1.0));
+        // Not unit: the nearest axis by direction, +X.
+        assert_eq!(snap_axis(&Vec3::new(3.0, 0.2, -0.1), 10.0), Vec3::x());
+        // A zero axis stays zero.
+        assert_eq!(snap_axis(&Vec3::zeros(), 10.0), Vec3::zeros());
+        // Every part of an articulation: the turned axis turns about the
+        // point of its line nearest the box centre, the other is left.
+        let device = Device::flex();
+        let mut art = output([0.0, 0.0], None, &device);
+        let t2 = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, [2, 3]), &device);
+        art.axis = t2(vec![0.05, 0.0, 1.0, 0.5, 0.75, 0.0]);
+        art.pivot = t2(vec![0.0, 0.0, 0.0, 0.25, 0.0, 0.0]);
+        art.center = t2(vec![0.0, 0.5, 0.5, 0.5, 0.5, 0.5]);
+        snap_axes(&mut art, 10.0);
+        assert_eq!(rows(&art.axis), [[0.0, 0.0, 1.0], [0.5, 0.75, 0.0]]);
+        let pivots = rows(&art.pivot);
+        // (0.5·0.05, 0, 0.5)·… : the foot of (0, 0.5, 0.5) on the line.
+        let u = Vec3::new(0.05, 0.0, 1.0).normalize();
+        let foot = u * 0.5 * u.z;
+        for i in 0..3 {
+            assert!((pivots[0][i] - foot[i]).abs() < 1e-6, "{pivots:?} {foot}");
+        }
+        assert_eq!(pivots[1], [0.25, 0.0, 0.0]);
     }
 
     #[test]

@@ -36,6 +36,10 @@ pub struct Args {
     /// --refine-set`); repeatable.
     #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
     pub refine_set: Vec<String>,
+    /// Turn a predicted joint axis within DEG degrees of an axis of the
+    /// object frame onto it (art_recon::snap_axis); 0: as predicted.
+    #[arg(long, value_name = "DEG", default_value_t = art_recon::DEFAULT_AXIS_SNAP_DEG, value_parser = crate::args::snap_degrees)]
+    pub axis_snap: f64,
     /// Also render every sample again with random looks (`art generate
     /// --looks random`: the same objects, states and held-out views) into
     /// OUT/data-looks/, reconstruct those into OUT/recon-looks/, and report
@@ -88,6 +92,7 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
     let mut opts = BenchOptions::default();
     opts.recon.mesh_res = a.mesh_res;
     opts.recon.refine = refine;
+    opts.recon.axis_snap_deg = a.axis_snap;
     if !a.no_lpips {
         let lpips = art_lpips::Lpips::load_default(&device).context("loading the LPIPS weights")?;
         opts.eval.lpips = Some(art_eval::lpips_hook(lpips, device));

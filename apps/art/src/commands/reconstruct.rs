@@ -32,6 +32,10 @@ pub struct Args {
     /// art_recon::RefineOptions, e.g. planes_lr=0.02); repeatable.
     #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
     pub refine_set: Vec<String>,
+    /// Turn a predicted joint axis within DEG degrees of an axis of the
+    /// object frame onto it (art_recon::snap_axis); 0: as predicted.
+    #[arg(long, value_name = "DEG", default_value_t = art_recon::DEFAULT_AXIS_SNAP_DEG, value_parser = crate::args::snap_degrees)]
+    pub axis_snap: f64,
     /// When to estimate the object frame from the capture (the centre where
     /// the cameras aim, the size and the front from the box that the
     /// silhouettes touch, up from the cameras): `auto` when the capture is
@@ -151,6 +155,7 @@ fn reconstruct(
         refine,
         normalise: args.normalise.into(),
         up,
+        axis_snap_deg: args.axis_snap,
         ..Default::default()
     };
     let rec = reconstruct(&args.capture, &w, &opts);
