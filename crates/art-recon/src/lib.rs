@@ -1,7 +1,8 @@
 //! `art-recon`: reconstruction — a capture folder in, a simulation-ready
 //! articulated object out (paper, "Inference details" and "Export into
 //! simulator"): read and check the capture, preprocess every view (mask crop,
-//! square, resize), one forward pass, articulation to physical values,
+//! square, resize), one forward pass, joint axes near an axis of the object
+//! frame turned onto it ([`snap_axis`]), articulation to physical values,
 //! marching cubes of every part's SDF inside its box with colours from the
 //! RGB field (evaluated on the host, [`host_field`]), and the files of
 //! FORMATS.md written atomically (plus `mesh_report.json`, [`MeshReport`]).

@@ -1,5 +1,6 @@
 //! The reconstruction itself: read and check the capture, preprocess every
-//! view, one forward pass of the network, articulation to physical values
+//! view, one forward pass of the network, the axes snapped onto the object
+//! frame ([`snap_axis`]), articulation to physical values
 //! ([`object_from_output`]), and marching cubes of every part's SDF inside
 //! its box with colours from the RGB field ([`reconstruct`]); plus the
 //! options, the weights and the in-memory [`Reconstruction`] it makes.
