@@ -334,9 +334,8 @@ pub fn snap_axis(axis: &Vec3, max_deg: f64) -> Vec3 {
 /// [`snap_axis`] on every part's axis; where an axis turns, it turns about
 /// the point of its line nearest the part's box centre, which becomes the
 /// pivot (a pivot is any point of the axis line: FORMATS.md), so that the
-/// line still passes where it did by the part. Turning it about the
-/// predicted pivot instead, which may lie far along the line, moved the
-/// line by the part (validation: the pivot error +39 %).
+/// line still passes where it did by the part (the predicted pivot may lie
+/// far along the line, where a turn moves the line by the part most).
 fn snap_axes(art: &mut Articulation, max_deg: f64) {
     let (axes, pivots, centres) = (rows(&art.axis), rows(&art.pivot), rows(&art.center));
     let v3 = |r: &[f64]| Vec3::new(r[0], r[1], r[2]);
@@ -807,7 +806,7 @@ mod tests {
         snap_axes(&mut art, 10.0);
         assert_eq!(rows(&art.axis), [[0.0, 0.0, 1.0], [0.5, 0.75, 0.0]]);
         let pivots = rows(&art.pivot);
-        // (0.5·0.05, 0, 0.5)·… : the foot of (0, 0.5, 0.5) on the line.
+        // The foot of the box centre (0, 0.5, 0.5) on the first line.
         let u = Vec3::new(0.05, 0.0, 1.0).normalize();
         let foot = u * 0.5 * u.z;
         for i in 0..3 {
