@@ -57,6 +57,29 @@ fn edit_json(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
     std::fs::write(path, json.to_string()).expect("write");
 }
 
+/// Repaints the pixels of every image in `capture/images/` for which
+/// `paint(x, y, mask value)` gives a colour, the mask read from
+/// `masks/` (the same file name); returns how many it repainted.
+fn repaint_images(
+    capture: &Path,
+    masks: &Path,
+    mut paint: impl FnMut(u32, u32, u8) -> Option<image::Rgb<u8>>,
+) -> usize {
+    let mut repainted = 0;
+    for e in std::fs::read_dir(capture.join("images")).expect("ls").flatten() {
+        let mask = image::open(masks.join(e.file_name())).expect("mask").to_luma8();
+        let mut img = image::open(e.path()).expect("image").to_rgb8();
+        for (x, y, p) in img.enumerate_pixels_mut() {
+            if let Some(colour) = paint(x, y, mask.get_pixel(x, y)[0]) {
+                *p = colour;
+                repainted += 1;
+            }
+        }
+        img.save(e.path()).expect("save");
+    }
+    repainted
+}
+
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).expect("mkdir");
     for e in std::fs::read_dir(from).expect("ls").flatten() {
@@ -406,17 +429,10 @@ fn without_masks_a_plain_background_is_keyed_out_and_a_cluttered_one_refused() {
     // The same frames on a cluttered background: refused, nothing written.
     let cluttered = d.join("cluttered");
     copy_dir(&nomask, &cluttered);
-    for e in std::fs::read_dir(cluttered.join("images")).expect("ls").flatten() {
-        let mask = image::open(s.join("masks").join(e.file_name())).expect("mask").to_luma8();
-        let mut img = image::open(e.path()).expect("image").to_rgb8();
-        for (x, y, p) in img.enumerate_pixels_mut() {
-            if mask.get_pixel(x, y)[0] < 128 {
-                let n = (x * 7919 + y * 104_729) % 251;
-                *p = image::Rgb([n as u8, (n * 3 % 251) as u8, (n * 7 % 251) as u8]);
-            }
-        }
-        img.save(e.path()).expect("save");
-    }
+    repaint_images(&cluttered, &s.join("masks"), |x, y, mask| {
+        let n = (x * 7919 + y * 104_729) % 251;
+        (mask < 128).then(|| image::Rgb([n as u8, (n * 3 % 251) as u8, (n * 7 % 251) as u8]))
+    });
     let err = fails(d, &["reconstruct", "cluttered", "-o", "rec"]);
     assert!(err.contains("frames[0]") && err.contains("has no mask"), "{err}");
     assert!(err.contains("not one colour") && err.contains("mask_path"), "{err}");
@@ -435,18 +451,9 @@ fn the_backdrop_behind_a_masked_object_does_not_change_the_reconstruction() {
     edit_json(&black.join("transforms.json"), |json| {
         json["background"] = serde_json::json!([0.0, 0.0, 0.0]);
     });
-    let mut recoloured = 0;
-    for e in std::fs::read_dir(black.join("images")).expect("ls").flatten() {
-        let mask = image::open(s.join("masks").join(e.file_name())).expect("mask").to_luma8();
-        let mut img = image::open(e.path()).expect("image").to_rgb8();
-        for (x, y, p) in img.enumerate_pixels_mut() {
-            if mask.get_pixel(x, y)[0] == 0 {
-                *p = image::Rgb([0, 0, 0]);
-                recoloured += 1;
-            }
-        }
-        img.save(e.path()).expect("save");
-    }
+    let recoloured = repaint_images(&black, &s.join("masks"), |_, _, mask| {
+        (mask == 0).then_some(image::Rgb([0, 0, 0]))
+    });
     assert!(recoloured > 0);
     for (capture, out) in [(&s, "rec"), (&black, "rec-black")] {
         ok(d, &["reconstruct", capture.to_str().expect("utf-8"), "--mesh-res", "16", "-o", out]);
