@@ -311,19 +311,27 @@ mod tests {
     #[test]
     fn host_field_equals_the_decoder() {
         let dev = Device::flex();
-        dev.seed(3);
         use art_render::field::Prior;
-        for (activation, prior) in [
-            (Activation::Silu, Prior::Sphere),
-            (Activation::Relu, Prior::Sphere),
-            (Activation::Silu, Prior::Box),
-        ] {
-            let cfg = FieldConfig { activation, prior, ..Default::default() };
-            let decoder = cfg.init(&dev);
-            let planes =
-                Tensor::<5>::random([3, 6, 16, 9, 7], Distribution::Normal(0.0, 1.0), &dev);
-            let center = Tensor::<2>::random([3, 3], Distribution::Uniform(-0.3, 0.3), &dev);
-            let size = Tensor::<2>::random([3, 3], Distribution::Uniform(0.2, 1.0), &dev);
+        let drawn: Vec<_> = crate::seeded(&dev, 3, || {
+            [
+                (Activation::Silu, Prior::Sphere),
+                (Activation::Relu, Prior::Sphere),
+                (Activation::Silu, Prior::Box),
+            ]
+            .map(|(activation, prior)| {
+                let cfg = FieldConfig { activation, prior, ..Default::default() };
+                let normal = Distribution::Normal(0.0, 1.0);
+                (
+                    activation,
+                    cfg.init(&dev),
+                    Tensor::<5>::random([3, 6, 16, 9, 7], normal, &dev),
+                    Tensor::<2>::random([3, 3], Distribution::Uniform(-0.3, 0.3), &dev),
+                    Tensor::<2>::random([3, 3], Distribution::Uniform(0.2, 1.0), &dev),
+                )
+            })
+            .into()
+        });
+        for (activation, decoder, planes, center, size) in drawn {
             let k = 1;
             let m = 500;
             // inside the box and beyond it (border padding)

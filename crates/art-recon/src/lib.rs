@@ -56,3 +56,16 @@ pub enum ReconError {
     #[error("{0}")]
     Input(String),
 }
+
+/// Runs `make` with the flex backend's RNG seeded and no other test of this
+/// crate drawing from it. The RNG is one per process and the tests run on
+/// parallel threads, so a seeded test's random tensors otherwise changed
+/// with the other tests' timing (and a refinement test failed on such a
+/// draw).
+#[cfg(test)]
+pub(crate) fn seeded<T>(device: &burn::tensor::Device, seed: u64, make: impl FnOnce() -> T) -> T {
+    static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _held = RNG.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    device.seed(seed);
+    make()
+}

@@ -83,10 +83,11 @@ fn capture(decoder: &FieldDecoder, out: &ModelOutput, device: &Device) -> Vec<Pr
 #[test]
 fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
     let device = Device::flex();
-    device.seed(3);
-    let decoder = sphere_decoder(&device);
-    let truth = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
-    let noise = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+    let (decoder, truth, noise) = crate::seeded(&device, 3, || {
+        let planes =
+            || Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+        (sphere_decoder(&device), planes(), planes())
+    });
     let start = output(truth.clone() + noise, &device);
     let prepared = capture(&decoder, &output(truth, &device), &device);
     let views: Vec<RefineView> =
@@ -185,9 +186,10 @@ fn drawer(planes: Tensor<5>, value: f32, device: &Device) -> ModelOutput {
 #[test]
 fn the_joint_values_are_fitted_at_their_own_rate() {
     let device = Device::flex();
-    device.seed(5);
-    let decoder = sphere_decoder(&device);
-    let planes = Tensor::<5>::random([2, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+    let (decoder, planes) = crate::seeded(&device, 5, || {
+        let planes = Tensor::<5>::random([2, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+        (sphere_decoder(&device), planes)
+    });
     let truth = 0.15f32;
     let prepared = capture(&decoder, &drawer(planes.clone(), truth, &device), &device);
     let views: Vec<RefineView> =
@@ -223,9 +225,10 @@ fn the_joint_values_are_fitted_at_their_own_rate() {
 #[test]
 fn a_doubtful_motion_type_is_swapped_when_the_other_fits_better() {
     let device = Device::flex();
-    device.seed(7);
-    let decoder = sphere_decoder(&device);
-    let planes = Tensor::<5>::random([2, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+    let (decoder, planes) = crate::seeded(&device, 7, || {
+        let planes = Tensor::<5>::random([2, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+        (sphere_decoder(&device), planes)
+    });
     // the drawer slides up (+z) by 0.3; turned about z through the origin
     // instead, by the same value read as a turn (54°), it swings sideways
     let lift = |mut out: ModelOutput| {
