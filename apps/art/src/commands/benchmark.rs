@@ -3,7 +3,7 @@
 //! OUT/*.png and OUT/recon/<sample>/ (the reconstructions); with --looks the
 //! same samples rendered with random looks beside them.
 
-use super::common::{progress_bar, weights_or_bundled};
+use super::common::{progress_bar, ReconFlags};
 use anyhow::{Context, Result};
 use art_core::atomic::claim_output;
 use std::path::{Path, PathBuf};
@@ -14,32 +14,15 @@ pub struct Args {
     /// Dataset split to benchmark (sample folders from `art generate`).
     #[arg(long)]
     pub data: PathBuf,
-    /// Weights folder. Default: the bundled weights.
-    #[arg(long)]
-    pub weights: Option<PathBuf>,
     /// Training split to fit the mean-prior baseline on (its gt/parts.json
     /// files). Without it the report has no baseline.
     #[arg(long)]
     pub baseline_data: Option<PathBuf>,
-    /// Marching-cubes cells along each part box's longest side (4 to 512).
-    #[arg(long, default_value_t = 96, value_parser = crate::args::within::<usize>(4, crate::args::MAX_MESH_RES))]
-    pub mesh_res: usize,
     /// At most this many samples (the first ones by name).
     #[arg(long, value_parser = crate::args::at_least_one::<usize>())]
     pub limit: Option<usize>,
-    /// Also reconstruct every sample refined on its capture (as `art
-    /// reconstruct --refine [STEPS]`), into OUT/recon-refined/, and report
-    /// the feed-forward and refined results side by side.
-    #[arg(long, value_name = "STEPS", num_args = 0..=1, default_missing_value = "default")]
-    pub refine: Option<String>,
-    /// Change one refinement setting, KEY=VALUE (see `art reconstruct
-    /// --refine-set`); repeatable.
-    #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
-    pub refine_set: Vec<String>,
-    /// Turn a predicted joint axis within DEG degrees of an axis of the
-    /// object frame onto it (art_recon::snap_axis); 0: as predicted.
-    #[arg(long, value_name = "DEG", default_value_t = art_recon::DEFAULT_AXIS_SNAP_DEG, value_parser = crate::args::snap_degrees)]
-    pub axis_snap: f64,
+    #[command(flatten)]
+    pub recon: ReconFlags,
     /// Also render every sample again with random looks (`art generate
     /// --looks random`: the same objects, states and held-out views) into
     /// OUT/data-looks/, reconstruct those into OUT/recon-looks/, and report
@@ -60,12 +43,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let weights = weights_or_bundled(args.weights.clone())?;
-    let refine = args
-        .refine
-        .as_deref()
-        .map(|steps| art_recon::RefineOptions::from_args(steps, &args.refine_set))
-        .transpose()?;
+    let weights = args.recon.weights_dir()?;
+    let refine = args.recon.refine_options()?;
     let mut inputs = vec![args.data.as_path(), weights.as_path()];
     inputs.extend(args.baseline_data.as_deref());
     let _claim = claim_output(&args.out, &inputs, args.force)?;
@@ -90,9 +69,9 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
         .transpose()
         .context("fitting the mean-prior baseline")?;
     let mut opts = BenchOptions::default();
-    opts.recon.mesh_res = a.mesh_res;
+    opts.recon.mesh_res = a.recon.mesh_res;
     opts.recon.refine = refine;
-    opts.recon.axis_snap_deg = a.axis_snap;
+    opts.recon.axis_snap_deg = a.recon.axis_snap;
     if !a.no_lpips {
         let lpips = art_lpips::Lpips::load_default(&device).context("loading the LPIPS weights")?;
         opts.eval.lpips = Some(art_eval::lpips_hook(lpips, device));

@@ -1,5 +1,7 @@
-//! What several subcommands share: the weights to load, `--loss-weights`,
-//! a joint-value pose from `--values`/`--state`, and the progress bar.
+//! What several subcommands share: the weights to load, the
+//! reconstruction's flags (`art reconstruct`, `art benchmark`),
+//! `--loss-weights`, a joint-value pose from `--values`/`--state`, and the
+//! progress bar.
 
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
@@ -10,6 +12,48 @@ pub fn weights_or_bundled(weights: Option<PathBuf>) -> Result<PathBuf> {
     match weights {
         Some(w) => Ok(w),
         None => crate::bundled::weights_dir(),
+    }
+}
+
+/// The flags of the reconstruction that `art reconstruct` and `art
+/// benchmark` share.
+#[derive(clap::Args, Debug)]
+pub struct ReconFlags {
+    /// Weights folder (model.safetensors + decoder.safetensors, as `art train`
+    /// writes in RUN/checkpoint). Default: the bundled weights/tiny.
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Marching-cubes cells along each part box's longest side (4 to 512).
+    #[arg(long, default_value_t = 96, value_parser = crate::args::within::<usize>(4, crate::args::MAX_MESH_RES))]
+    pub mesh_res: usize,
+    /// After the network's prediction, fit it to the capture itself for
+    /// STEPS steps (default without a number: art_recon::DEFAULT_REFINE_STEPS):
+    /// the parts' planes and articulation against the images and masks.
+    /// `art reconstruct` writes OUT/refine.json; `art benchmark` reconstructs
+    /// every sample refined as well, into OUT/recon-refined/, and reports
+    /// the feed-forward and refined results side by side.
+    #[arg(long, value_name = "STEPS", num_args = 0..=1, default_missing_value = "default")]
+    pub refine: Option<String>,
+    /// Change one refinement setting, KEY=VALUE (a field of
+    /// art_recon::RefineOptions, e.g. planes_lr=0.02); repeatable.
+    #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
+    pub refine_set: Vec<String>,
+    /// Turn a predicted joint axis within DEG degrees of an axis of the
+    /// object frame onto it (art_recon::snap_axis); 0: as predicted.
+    #[arg(long, value_name = "DEG", default_value_t = art_recon::DEFAULT_AXIS_SNAP_DEG, value_parser = crate::args::snap_degrees)]
+    pub axis_snap: f64,
+}
+
+impl ReconFlags {
+    /// The weights folder to load ([`weights_or_bundled`]).
+    pub fn weights_dir(&self) -> Result<PathBuf> {
+        weights_or_bundled(self.weights.clone())
+    }
+
+    /// `--refine [STEPS]` with its `--refine-set`s, when refining.
+    pub fn refine_options(&self) -> Result<Option<art_recon::RefineOptions>> {
+        let refine = self.refine.as_deref();
+        Ok(refine.map(|s| art_recon::RefineOptions::from_args(s, &self.refine_set)).transpose()?)
     }
 }
 

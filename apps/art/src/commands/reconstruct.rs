@@ -2,7 +2,7 @@
 //! given or the bundled weights: parts.json, object.urdf, meshes/,
 //! object.glb, field.safetensors, timings.json (and, with --view, view.html).
 
-use super::common::{progress_bar, weights_or_bundled};
+use super::common::{progress_bar, ReconFlags};
 use anyhow::{Context, Result};
 use art_core::atomic::claim_output;
 use std::path::{Path, PathBuf};
@@ -15,27 +15,8 @@ pub struct Args {
     /// Number of parts with the base, or `auto` (default: the capture's part_count, else auto).
     #[arg(long)]
     pub parts: Option<String>,
-    /// Weights folder (model.safetensors + decoder.safetensors, as `art train`
-    /// writes in RUN/checkpoint). Default: the bundled weights/tiny.
-    #[arg(long)]
-    pub weights: Option<PathBuf>,
-    /// Marching-cubes cells along each part box's longest side (4 to 512).
-    #[arg(long, default_value_t = 96, value_parser = crate::args::within::<usize>(4, crate::args::MAX_MESH_RES))]
-    pub mesh_res: usize,
-    /// After the network's prediction, fit it to the capture itself for
-    /// STEPS steps (default without a number: art_recon::DEFAULT_REFINE_STEPS):
-    /// the parts' planes and articulation against the images and masks.
-    /// Writes OUT/refine.json.
-    #[arg(long, value_name = "STEPS", num_args = 0..=1, default_missing_value = "default")]
-    pub refine: Option<String>,
-    /// Change one refinement setting, KEY=VALUE (a field of
-    /// art_recon::RefineOptions, e.g. planes_lr=0.02); repeatable.
-    #[arg(long, value_name = "KEY=VALUE", requires = "refine")]
-    pub refine_set: Vec<String>,
-    /// Turn a predicted joint axis within DEG degrees of an axis of the
-    /// object frame onto it (art_recon::snap_axis); 0: as predicted.
-    #[arg(long, value_name = "DEG", default_value_t = art_recon::DEFAULT_AXIS_SNAP_DEG, value_parser = crate::args::snap_degrees)]
-    pub axis_snap: f64,
+    #[command(flatten)]
+    pub recon: ReconFlags,
     /// When to estimate the object frame from the capture (the centre where
     /// the cameras aim, the size and the front from the box that the
     /// silhouettes touch, up from the cameras): `auto` when the capture is
@@ -96,12 +77,8 @@ impl From<Normalise> for art_recon::Normalise {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let weights_dir = weights_or_bundled(args.weights.clone())?;
-    let refine = args
-        .refine
-        .as_deref()
-        .map(|steps| art_recon::RefineOptions::from_args(steps, &args.refine_set))
-        .transpose()?;
+    let weights_dir = args.recon.weights_dir()?;
+    let refine = args.recon.refine_options()?;
     let _claim = claim_output(&args.out, &[&args.capture, &weights_dir], args.force)?;
     reconstruct(&args, &weights_dir, refine)?;
     if args.view {
@@ -150,12 +127,12 @@ fn reconstruct(
     };
     let opts = ReconOptions {
         parts,
-        mesh_res: args.mesh_res,
+        mesh_res: args.recon.mesh_res,
         progress,
         refine,
         normalise: args.normalise.into(),
         up,
-        axis_snap_deg: args.axis_snap,
+        axis_snap_deg: args.recon.axis_snap,
         ..Default::default()
     };
     let rec = reconstruct(&args.capture, &w, &opts);
