@@ -5,11 +5,15 @@
 //! `cargo run --release -p art-recon --example frame_error -- OUT`
 //!
 //! Per sample and on average: the rotation error (degrees), the centre's
-//! error in object radii, and the estimated scale over the true one.
+//! error in object radii, and the estimated scale over the true one. As
+//! `art reconstruct` estimates it, the heading turned onto the images'
+//! edges where they agree (`art_recon::edges`); `EDGES=0` in the
+//! environment leaves the silhouettes' heading.
 
 use anyhow::{bail, Context, Result};
 use art_core::formats::capture::Capture;
 use art_core::formats::parts_json::read_parts_json;
+use art_recon::edges::{edge_heading, turn_to_edges};
 use art_recon::frame::estimate_object_frame;
 use art_recon::READ_MAX_SIDE;
 use std::path::Path;
@@ -58,16 +62,27 @@ fn sample_error(dir: &Path) -> Result<(f64, f64, f64, &'static str)> {
     let gt = read_parts_json(&dir.join("gt").join("parts.json"), false)?;
     let truth = gt.capture_from_object.context("gt/parts.json has no capture_from_object")?;
     let cap = Capture::read(dir)?;
-    let mut owned = vec![];
+    let (mut owned, mut rgbs) = (vec![], vec![]);
     for i in 0..cap.frames.len() {
         let (img, camera) = cap.load_image_at_most(i, READ_MAX_SIDE)?;
         let mask = img.mask.context("a frame without a mask")?;
         owned.push((mask, img.width as usize, img.height as usize, camera));
+        rgbs.push(img.rgb);
     }
     let states: Vec<usize> = cap.frames.iter().map(|f| f.state).collect();
     let frames: Vec<_> = owned.iter().map(|(m, w, h, c)| (m.as_slice(), *w, *h, c)).collect();
-    let estimated =
+    let mut estimated =
         estimate_object_frame(&frames, &states, gt.radius, None).map_err(|m| anyhow::anyhow!(m))?;
+    // As `art reconstruct` does: the heading from the images' edges where
+    // they agree; EDGES=0 leaves the silhouettes' estimate.
+    if std::env::var("EDGES").map_or(true, |v| v != "0") {
+        let guess = &estimated.capture_from_object;
+        let rgb: Vec<&[f32]> = rgbs.iter().map(|r| r.as_slice()).collect();
+        let up = guess.rotation * art_core::Vec3::z();
+        if let Some(heading) = edge_heading(&frames, &rgb, &up, &guess.translation) {
+            turn_to_edges(&mut estimated, &heading);
+        }
+    }
     let est = estimated.capture_from_object;
     let rot = (truth.rotation.inverse() * est.rotation).angle().to_degrees();
     let centre = (est.translation - truth.translation).norm() / (truth.scale * gt.radius);

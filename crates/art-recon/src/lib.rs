@@ -17,6 +17,7 @@
 //! (a part's field on the host, for meshing). Their items are all here, at
 //! the crate's root.
 
+pub mod edges;
 mod export;
 mod field;
 pub mod frame;

@@ -385,6 +385,7 @@ fn object_frame(
     opts: &ReconOptions,
     warnings: &mut Vec<String>,
 ) -> Result<Option<art_core::Similarity>, ReconError> {
+    use crate::edges::{edge_heading, turn_to_edges};
     use crate::frame::{check_object_frame, estimate_object_frame};
     let framed = |cams: &[art_core::camera::Camera]| -> Vec<OwnedFrame> {
         images
@@ -416,7 +417,7 @@ fn object_frame(
         (Normalise::Auto, Err(off)) => off.message,
         (Normalise::Always, _) => "--normalise always".to_string(),
     };
-    let estimated =
+    let mut estimated =
         estimate_object_frame(&borrow(&frames), states, radius, opts.up).map_err(|m| {
             art_core::Error::field(
                 json,
@@ -424,6 +425,15 @@ fn object_frame(
                 format!("cannot estimate the object frame: {m}"),
             )
         })?;
+    // The heading, finer from the images' edges where they agree
+    // (crate::edges); `frames` are the images that have masks, in order.
+    let rgbs: Vec<&[f32]> =
+        images.iter().filter(|(img, _)| img.mask.is_some()).map(|(img, _)| &img.rgb[..]).collect();
+    let guess = &estimated.capture_from_object;
+    let up = guess.rotation * art_core::Vec3::z();
+    if let Some(heading) = edge_heading(&borrow(&frames), &rgbs, &up, &guess.translation) {
+        turn_to_edges(&mut estimated, &heading);
+    }
     let s = estimated.capture_from_object;
     let moved: Vec<art_core::camera::Camera> = cameras
         .iter()
