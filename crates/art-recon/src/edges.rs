@@ -164,19 +164,19 @@ fn heading_of_votes(votes: &[(f64, f64)]) -> Option<(f64, f64)> {
 
 /// Turns `frame`'s heading onto the edges' when they agree enough
 /// ([`MIN_CONCENTRATION`]): its front becomes the face of `heading` nearest
-/// the front it had (which came from the silhouettes' faces or the
-/// cameras' arc, so the side that the capture was taken from is kept), its
-/// up and the rest unchanged. Whether it was turned.
+/// the middle of the cameras' arc ([`EstimatedFrame::seen_from`]), as the
+/// silhouettes' faces are chosen, its up and the rest unchanged. Whether
+/// it was turned.
 pub fn turn_to_edges(frame: &mut EstimatedFrame, heading: &EdgeHeading) -> bool {
     if heading.concentration < MIN_CONCENTRATION {
         return false;
     }
-    let rotation = frame.capture_from_object.rotation;
-    let (up, front) = (rotation * Vec3::z(), rotation * -Vec3::y());
+    let up = frame.capture_from_object.rotation * Vec3::z();
     let a = (heading.axis - up * heading.axis.dot(&up)).normalize();
+    let seen_from = frame.seen_from;
     let Some(new_front) = [a, up.cross(&a), -a, -up.cross(&a)]
         .into_iter()
-        .max_by(|p, q| p.dot(&front).total_cmp(&q.dot(&front)))
+        .max_by(|p, q| p.dot(&seen_from).total_cmp(&q.dot(&seen_from)))
     else {
         return false;
     };
@@ -298,6 +298,7 @@ mod tests {
             centre_from: "masks' centroids",
             front_from: "cameras' arc",
             size_from: "widest silhouette",
+            seen_from: Vec3::new(0.1, -1.0, 0.0).normalize(),
         };
         let yaw = 8f64.to_radians();
         // One of the heading's four faces is 8° from the front (−Y).

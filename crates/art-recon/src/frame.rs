@@ -162,6 +162,10 @@ pub struct EstimatedFrame {
     /// How the size was found: the `"silhouettes' box"` or the `"widest
     /// silhouette"`.
     pub size_from: &'static str,
+    /// The middle of the cameras' arc about "up" (a horizontal unit vector
+    /// from the object towards the cameras), the direction the front was
+    /// chosen nearest to.
+    pub seen_from: Vec3,
 }
 
 /// The mask value at the pixel nearest to `(px, py)`, `None` outside.
@@ -619,6 +623,7 @@ pub fn estimate_object_frame(
         centre_from,
         front_from,
         size_from,
+        seen_from,
     })
 }
 
