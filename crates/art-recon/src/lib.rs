@@ -15,7 +15,9 @@
 //! `export` (the reconstruction folder, [`write_reconstruction`]), `field`
 //! (`field.safetensors` back and its volume render) and [`host_field`]
 //! (a part's field on the host, for meshing). Their items are all here, at
-//! the crate's root.
+//! the crate's root. Beside them, [`frame`] (is a capture in the object
+//! frame; estimate it) and [`edges`] (the heading from the images' edges),
+//! and [`refine`] (`--refine`).
 
 pub mod edges;
 mod export;
