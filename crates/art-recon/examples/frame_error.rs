@@ -13,7 +13,7 @@
 use anyhow::{bail, Context, Result};
 use art_core::formats::capture::Capture;
 use art_core::formats::parts_json::read_parts_json;
-use art_recon::edges::{edge_heading, turn_to_edges};
+use art_recon::edges::turn_frame_to_edges;
 use art_recon::frame::estimate_object_frame;
 use art_recon::READ_MAX_SIDE;
 use std::path::Path;
@@ -76,12 +76,8 @@ fn sample_error(dir: &Path) -> Result<(f64, f64, f64, &'static str)> {
     // As `art reconstruct` does: the heading from the images' edges where
     // they agree; EDGES=0 leaves the silhouettes' estimate.
     if std::env::var("EDGES").map_or(true, |v| v != "0") {
-        let guess = &estimated.capture_from_object;
         let rgb: Vec<&[f32]> = rgbs.iter().map(|r| r.as_slice()).collect();
-        let up = guess.rotation * art_core::Vec3::z();
-        if let Some(heading) = edge_heading(&frames, &rgb, &up, &guess.translation) {
-            turn_to_edges(&mut estimated, &heading);
-        }
+        turn_frame_to_edges(&mut estimated, &frames, &rgb);
     }
     let est = estimated.capture_from_object;
     let rot = (truth.rotation.inverse() * est.rotation).angle().to_degrees();

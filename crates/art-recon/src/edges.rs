@@ -15,9 +15,8 @@
 //! validation captures re-posed, the masks' votes took the mean heading
 //! error from 7.7° to 8.3°, docs/experiments.md).
 
-use crate::frame::{EstimatedFrame, MaskView};
+use crate::frame::{any_horizontal, nearest_face, object_axes, EstimatedFrame, MaskView};
 use art_core::camera::Camera;
-use art_core::nalgebra;
 use art_core::Vec3;
 
 /// The least Sobel gradient magnitude of the luminance (in `[0, 1]` per
@@ -80,10 +79,7 @@ pub fn edge_heading(
     up: &Vec3,
     centre: &Vec3,
 ) -> Option<EdgeHeading> {
-    let e1 = {
-        let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-        (t - up * t.dot(up)).normalize()
-    };
+    let e1 = any_horizontal(up);
     let e2 = up.cross(&e1);
     // (azimuth of the line about `up`, weight).
     let mut votes: Vec<(f64, f64)> = vec![];
@@ -172,20 +168,25 @@ pub fn turn_to_edges(frame: &mut EstimatedFrame, heading: &EdgeHeading) -> bool 
         return false;
     }
     let up = frame.capture_from_object.rotation * Vec3::z();
-    let a = (heading.axis - up * heading.axis.dot(&up)).normalize();
-    let seen_from = frame.seen_from;
-    let Some(new_front) = [a, up.cross(&a), -a, -up.cross(&a)]
-        .into_iter()
-        .max_by(|p, q| p.dot(&seen_from).total_cmp(&q.dot(&seen_from)))
-    else {
-        return false;
-    };
-    let y = -new_front;
-    let x = y.cross(&up);
-    frame.capture_from_object.rotation =
-        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, up]));
+    let axis = (heading.axis - up * heading.axis.dot(&up)).normalize();
+    let front = nearest_face(&axis, &up, &frame.seen_from);
+    frame.capture_from_object.rotation = object_axes(&up, &front);
     frame.front_from = "images' edges";
     true
+}
+
+/// [`edge_heading`] of `frames` and `rgbs` (as there) about `frame`'s up
+/// and centre, and [`turn_to_edges`] with it: the step that `art
+/// reconstruct` takes after [`crate::frame::estimate_object_frame`].
+/// Whether the frame was turned.
+pub fn turn_frame_to_edges(
+    frame: &mut EstimatedFrame,
+    frames: &[MaskView],
+    rgbs: &[&[f32]],
+) -> bool {
+    let s = &frame.capture_from_object;
+    let up = s.rotation * Vec3::z();
+    edge_heading(frames, rgbs, &up, &s.translation).is_some_and(|h| turn_to_edges(frame, &h))
 }
 
 #[cfg(test)]

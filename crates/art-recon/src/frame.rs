@@ -593,18 +593,11 @@ pub fn estimate_object_frame(
     };
     // The front: that face, else the arc's middle itself.
     let snapped = faces.and_then(|(face, min_cos, from)| {
-        [face, up.cross(&face), -face, -up.cross(&face)]
-            .into_iter()
-            .max_by(|a, b| a.dot(&seen_from).total_cmp(&b.dot(&seen_from)))
-            .filter(|f| f.dot(&seen_from) >= min_cos)
-            .map(|f| (f, from))
+        let f = nearest_face(&face, &up, &seen_from);
+        (f.dot(&seen_from) >= min_cos).then_some((f, from))
     });
     let (front, front_from) = snapped.unwrap_or((seen_from, "cameras' arc"));
-    // Object axes in the capture: Z up, Y away from the front.
-    let (z, y) = (up, -front);
-    let x = y.cross(&z);
-    let rotation =
-        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    let rotation = object_axes(&up, &front);
     // The size: the box's half-diagonal, the rest-state sphere's radius of
     // a box-like object (and closer on round ones than the larger
     // horizontal half-extent: docs/experiments.md); without a box, the
@@ -754,8 +747,26 @@ fn middle_of_cameras_arc(toward: impl Iterator<Item = Vec3>, up: &Vec3) -> Optio
     Some(e1 * middle.cos() + e2 * middle.sin())
 }
 
+/// Of the four faces of an upright box whose first horizontal axis is
+/// `axis` (`±axis`, `±up × axis`), the one nearest `toward`.
+pub(crate) fn nearest_face(axis: &Vec3, up: &Vec3, toward: &Vec3) -> Vec3 {
+    let side = up.cross(axis);
+    [*axis, side, -axis, -side]
+        .into_iter()
+        .max_by(|a, b| a.dot(toward).total_cmp(&b.dot(toward)))
+        .unwrap_or(*axis)
+}
+
+/// The object's axes in the capture: Z `up`, Y away from `front` (both
+/// unit vectors, perpendicular), X completing a right-handed frame.
+pub(crate) fn object_axes(up: &Vec3, front: &Vec3) -> nalgebra::Rotation3<f64> {
+    let y = -front;
+    let x = y.cross(up);
+    nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, *up]))
+}
+
 /// A unit vector perpendicular to `up` (a unit vector).
-fn any_horizontal(up: &Vec3) -> Vec3 {
+pub(crate) fn any_horizontal(up: &Vec3) -> Vec3 {
     let t = if up.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
     (t - up * t.dot(up)).normalize()
 }

@@ -385,7 +385,7 @@ fn object_frame(
     opts: &ReconOptions,
     warnings: &mut Vec<String>,
 ) -> Result<Option<art_core::Similarity>, ReconError> {
-    use crate::edges::{edge_heading, turn_to_edges};
+    use crate::edges::turn_frame_to_edges;
     use crate::frame::{check_object_frame, estimate_object_frame};
     let framed = |cams: &[art_core::camera::Camera]| -> Vec<OwnedFrame> {
         images
@@ -429,11 +429,7 @@ fn object_frame(
     // (crate::edges); `frames` are the images that have masks, in order.
     let rgbs: Vec<&[f32]> =
         images.iter().filter(|(img, _)| img.mask.is_some()).map(|(img, _)| &img.rgb[..]).collect();
-    let guess = &estimated.capture_from_object;
-    let up = guess.rotation * art_core::Vec3::z();
-    if let Some(heading) = edge_heading(&borrow(&frames), &rgbs, &up, &guess.translation) {
-        turn_to_edges(&mut estimated, &heading);
-    }
+    turn_frame_to_edges(&mut estimated, &borrow(&frames), &rgbs);
     let s = estimated.capture_from_object;
     let moved: Vec<art_core::camera::Camera> = cameras
         .iter()
