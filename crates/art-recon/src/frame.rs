@@ -154,7 +154,8 @@ pub struct EstimatedFrame {
     /// camera's image x-axis is perpendicular to) or `"mean camera up"`.
     pub up_from: &'static str,
     /// How the centre was found: `"cameras' optical axes"` (the point they
-    /// pass nearest, where every mask holds it) or `"masks' centroids"`.
+    /// pass nearest, where it lies within every mask's bounding rectangle)
+    /// or `"masks' centroids"`.
     pub centre_from: &'static str,
     /// How the front was found: a face of the `"silhouettes' box"` or of
     /// the `"hull's footprint"`, or the middle of the `"cameras' arc"`.
@@ -194,13 +195,34 @@ fn frames_by_state<'a>(frames: &[MaskView<'a>], states: &[usize]) -> Vec<Vec<Mas
         .collect()
 }
 
-/// Whether the world point `p` projects into the mask of every frame of
-/// at least one state. An opened part can uncover the point where the
-/// optical axes meet (the doorway of an opened door, a window's open
-/// sash): the state that covers it still says the cameras aim at the
-/// object.
-fn inside_every_mask_of_a_state(frames: &[MaskView], states: &[usize], p: &Vec3) -> bool {
-    frames_by_state(frames, states).iter().any(|of_state| inside_every_mask(of_state, p))
+/// The smallest pixel rectangle `(x0, y0, x1, y1)` (pixel edges) that
+/// holds every pixel of the mask (> 0.5); `None` for an empty mask.
+fn mask_bounds(mask: &[f32], w: usize, h: usize) -> Option<(f64, f64, f64, f64)> {
+    let mut b: Option<(usize, usize, usize, usize)> = None;
+    for (i, _) in mask.iter().enumerate().take(w * h).filter(|(_, &m)| m > 0.5) {
+        let (x, y) = (i % w, i / w);
+        b = Some(match b {
+            None => (x, y, x, y),
+            Some((x0, y0, x1, y1)) => (x0.min(x), y0.min(y), x1.max(x), y1.max(y)),
+        });
+    }
+    b.map(|(x0, y0, x1, y1)| (x0 as f64, y0 as f64, x1 as f64 + 1.0, y1 as f64 + 1.0))
+}
+
+/// Whether the world point `p` projects, in front of every frame's
+/// camera, into the bounding rectangle of that frame's mask. This, not
+/// the mask itself, is what says that the cameras aim at the object: the
+/// object's centre (that of its box) need not lie on the object. An
+/// opened part uncovers it (the doorway of an opened door, a window's open
+/// sash), and a faucet's arch or a ring-shaped handle never covers it.
+fn inside_every_mask_bounds(frames: &[MaskView], p: &Vec3) -> bool {
+    frames.iter().all(|&(mask, w, h, cam)| {
+        let (Some((px, py, _)), Some((x0, y0, x1, y1))) = (cam.project(p), mask_bounds(mask, w, h))
+        else {
+            return false;
+        };
+        (x0..=x1).contains(&px) && (y0..=y1).contains(&py)
+    })
 }
 
 /// The voxel centres of the cube `centre ± half` (`cells`³) that every
@@ -440,23 +462,25 @@ pub fn fit_upright_box_along(
 /// normalisation): frames `(mask, width, height, camera)` of every state,
 /// and each frame's state. It is approximate; on 48 re-posed generated
 /// test samples (3 of each of the 16 categories, 4 views × 2 states) the
-/// centre was off by 0.001 r on average (0.03 at worst; 0.046 on
-/// validation captures with random looks, whose cameras aim up to 0.1 off
-/// the centre; 0.14 from the centroids alone), the rotation about up 3.9°
+/// centre was off by 0.001 r on average (0.03 at worst; exact on the 560
+/// of the whole test split, re-posed; 0.024 on validation captures with
+/// random looks, whose cameras aim up to 0.1 off the centre, 0.11 at
+/// worst; 0.14 from the centroids alone), the rotation about up 3.9°
 /// on average (23° at worst, 4 of 48 over 15°; 4.5° on the whole test
 /// split, 43 of 560 over 15°: mostly round objects, whose silhouettes do
 /// not show their front, and boxes whose yaw 4 views leave ambiguous), the
 /// size within 0.85–1.21 (mean |log ratio| 0.035; docs/experiments.md,
 /// "Estimating a capture's object frame", "The centre of an opened object,
-/// and a box free in height", "The middle of the cameras' arc" and "Round
+/// and a box free in height", "The centre need not lie on the object",
+/// "The middle of the cameras' arc" and "Round
 /// objects have no faces").
 ///
 /// - **Centre**: the point the cameras' optical axes pass nearest (least
-///   squares), where every mask of one state holds it: a capture made
-///   around an object keeps it in view (nerfstudio centres object captures
-///   on this "focus" too), and an opened part may uncover it in the other
-///   states (a doorway). Else the point nearest to the rays through the
-///   masks' centroids.
+///   squares), where it lies within every mask's bounding rectangle: a
+///   capture made around an object keeps it in view (nerfstudio centres
+///   object captures on this "focus" too), and the centre of the object's
+///   box need not lie on the object itself (a doorway, a faucet's arch).
+///   Else the point nearest to the rays through the masks' centroids.
 /// - **Up**: `up` when given; otherwise the direction that every camera's
 ///   image x-axis is perpendicular to (upright cameras have no roll, so
 ///   their x-axes are horizontal), signed like their image-up; the mean
@@ -498,8 +522,8 @@ pub fn estimate_object_frame(
         return Err(format!("{} frames but {} states", frames.len(), states.len()));
     }
     // The centre: where the cameras' optical axes meet, if that point lies
-    // inside every mask; else the point nearest to the rays through the
-    // masks' centroids.
+    // within every mask's bounding rectangle; else the point nearest to the
+    // rays through the masks' centroids.
     let mut centroid_rays = Vec::with_capacity(frames.len());
     for &(mask, w, h, cam) in frames {
         let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
@@ -517,7 +541,7 @@ pub fn estimate_object_frame(
     }
     let axes: Vec<Ray> =
         frames.iter().map(|f| f.3.ray_through(f.3.intrinsics.cx, f.3.intrinsics.cy)).collect();
-    let focus = nearest_to_rays(&axes).filter(|p| inside_every_mask_of_a_state(frames, states, p));
+    let focus = nearest_to_rays(&axes).filter(|p| inside_every_mask_bounds(frames, p));
     let (centre0, centre_from) = match focus {
         Some(p) => (p, "cameras' optical axes"),
         None => (
@@ -1133,11 +1157,11 @@ mod tests {
         assert_eq!(middle_of_cameras_arc([Vec3::z()].into_iter(), &up), None);
     }
 
-    /// An opened part may uncover the point the cameras aim at (a doorway):
-    /// the centre is still where their optical axes meet when every mask of
-    /// one state holds it, and the masks' centroids only when no state's do.
+    /// An opened part may uncover the point the cameras aim at (a doorway),
+    /// in one state or in all: the centre is still where their optical axes
+    /// meet, since it lies within every mask's bounding rectangle.
     #[test]
-    fn the_centre_is_where_the_optical_axes_meet_when_one_state_covers_it() {
+    fn the_centre_is_where_the_optical_axes_meet_when_a_hole_uncovers_it() {
         let cams = cameras(Vec3::zeros(), 1.0);
         let holed = |c: &Camera| {
             let (px, py, _) = c.project(&Vec3::zeros()).expect("in front");
@@ -1168,13 +1192,24 @@ mod tests {
         };
         assert_eq!(estimate(&[0, 0, 1], &[1]), "cameras' optical axes");
         assert_eq!(estimate(&[0, 1, 1], &[0]), "cameras' optical axes");
-        assert_eq!(estimate(&[0, 0, 1], &[0, 1]), "masks' centroids");
+        assert_eq!(estimate(&[0, 0, 1], &[0, 1]), "cameras' optical axes");
+    }
+
+    /// A mask's bounding rectangle holds whole pixels, in pixel edges.
+    #[test]
+    fn a_mask_is_bounded_by_its_pixels_edges() {
+        let mut mask = vec![0.0f32; 4 * 3];
+        assert_eq!(mask_bounds(&mask, 4, 3), None);
+        mask[1] = 1.0; // (1, 0)
+        mask[2 * 4 + 2] = 0.8; // (2, 2)
+        mask[3] = 0.5; // (3, 0), not object
+        assert_eq!(mask_bounds(&mask, 4, 3), Some((1.0, 0.0, 3.0, 3.0)));
     }
 
     /// Cameras that look at the object give its centre where their optical
     /// axes meet (here an off-centre point of a ball, which its centroid
-    /// rays would miss); cameras whose axes meet outside the masks fall back
-    /// to the masks' centroids.
+    /// rays would miss); cameras whose axes meet outside the masks'
+    /// bounding rectangles fall back to the masks' centroids.
     #[test]
     fn the_centre_is_where_the_optical_axes_meet_when_every_mask_holds_it() {
         let (ball, aim) = (Vec3::new(0.5, -0.3, 0.2), Vec3::new(0.8, -0.3, 0.4));
