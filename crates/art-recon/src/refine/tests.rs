@@ -12,15 +12,18 @@ const SIDE: usize = 16;
 
 /// A small field decoder on the sphere prior: random planes on it make
 /// shapes that noise on the planes changes (on the box prior, truth and
-/// start are both nearly the box).
+/// start are both nearly the box). Its weights are drawn now
+/// ([`crate::materialised`]: call it inside [`crate::seeded`]).
 fn sphere_decoder(device: &Device) -> FieldDecoder {
-    FieldConfig {
-        plane_channels: 4,
-        hidden: 16,
-        prior: art_render::Prior::Sphere,
-        ..Default::default()
-    }
-    .init(device)
+    crate::materialised(
+        FieldConfig {
+            plane_channels: 4,
+            hidden: 16,
+            prior: art_render::Prior::Sphere,
+            ..Default::default()
+        }
+        .init(device),
+    )
 }
 
 /// `v` as a tensor of rows of `cols` values.
@@ -86,7 +89,8 @@ fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
     let (decoder, truth, noise) = crate::seeded(&device, 3, || {
         let planes =
             || Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
-        (sphere_decoder(&device), planes(), planes())
+        let (truth, noise) = (planes(), planes());
+        (sphere_decoder(&device), truth, noise)
     });
     let start = output(truth.clone() + noise, &device);
     let prepared = capture(&decoder, &output(truth, &device), &device);
