@@ -23,6 +23,24 @@ pub use config::{BlockKind, CrossDirection, ModelConfig, Readout};
 pub use model::{ArtModel, Articulation, ModelOutput};
 pub use tokens::View;
 
+/// Draws every parameter of `module` now. burn-flex initialises a
+/// parameter lazily, on its first use, from the process-wide RNG, so
+/// seeded initialisation must touch every parameter while it holds the
+/// seed (the trainer's lock, art-recon's seeded tests); otherwise the
+/// weights are drawn later, after whatever other threads drew.
+pub fn materialise<M: burn::module::Module>(module: &M) {
+    struct Touch;
+    impl burn::module::ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(
+            &mut self,
+            param: &burn::module::Param<burn::tensor::Tensor<D>>,
+        ) {
+            let _ = param.val();
+        }
+    }
+    module.visit(&mut Touch);
+}
+
 /// The default device: burn's `flex` CPU backend.
 pub fn default_device() -> burn::tensor::Device {
     burn::tensor::Device::flex()

@@ -323,7 +323,11 @@ mod tests {
                 let normal = Distribution::Normal(0.0, 1.0);
                 (
                     activation,
-                    crate::materialised(cfg.init(&dev)),
+                    {
+                        let decoder = cfg.init(&dev);
+                        art_model::materialise(&decoder);
+                        decoder
+                    },
                     Tensor::<5>::random([3, 6, 16, 9, 7], normal, &dev),
                     Tensor::<2>::random([3, 3], Distribution::Uniform(-0.3, 0.3), &dev),
                     Tensor::<2>::random([3, 3], Distribution::Uniform(0.2, 1.0), &dev),

@@ -64,32 +64,12 @@ pub enum ReconError {
 /// crate drawing from it. The RNG is one per process and the tests run on
 /// parallel threads, so a seeded test's random tensors otherwise changed
 /// with the other tests' timing (and a refinement test failed on such a
-/// draw). Modules made in `make` must be [`materialised`] in it.
+/// draw). Modules made in `make` must be materialised in it
+/// ([`art_model::materialise`]: burn-flex draws a parameter on first use).
 #[cfg(test)]
 pub(crate) fn seeded<T>(device: &burn::tensor::Device, seed: u64, make: impl FnOnce() -> T) -> T {
     static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _held = RNG.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     device.seed(seed);
     make()
-}
-
-/// `module` with every parameter drawn now. burn-flex initialises a
-/// parameter lazily, on its first use, from the same process-wide RNG: a
-/// module made inside [`seeded`] must be materialised there too, or its
-/// weights are drawn later, outside the lock, after whatever the other
-/// tests drew (the refinement test's decoder was, and that test failed
-/// once in a while on the draw).
-#[cfg(test)]
-pub(crate) fn materialised<M: burn::module::Module>(module: M) -> M {
-    struct Touch;
-    impl burn::module::ModuleVisitor for Touch {
-        fn visit_float<const D: usize>(
-            &mut self,
-            param: &burn::module::Param<burn::tensor::Tensor<D>>,
-        ) {
-            let _ = param.val();
-        }
-    }
-    module.visit(&mut Touch);
-    module
 }

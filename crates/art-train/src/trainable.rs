@@ -4,10 +4,10 @@
 
 use crate::config::TrainConfig;
 use crate::error::TrainError;
-use art_model::{ArtModel, ModelConfig};
+use art_model::{materialise, ArtModel, ModelConfig};
 use art_render::{FieldConfig, FieldDecoder};
 use burn::module::Module;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 
 /// Serialises "seed the device, then initialise" across threads; every
 /// module initialisation of a run takes it.
@@ -59,16 +59,4 @@ impl Trainable {
         materialise(&net);
         Ok(net)
     }
-}
-
-/// Parameters are initialised lazily, on first use: touch every one now
-/// (under [`INIT_LOCK`]) so the random draws happen right after seeding.
-fn materialise<M: Module>(module: &M) {
-    struct Touch;
-    impl burn::module::ModuleVisitor for Touch {
-        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
-            let _ = param.val();
-        }
-    }
-    module.visit(&mut Touch);
 }

@@ -13,17 +13,17 @@ const SIDE: usize = 16;
 /// A small field decoder on the sphere prior: random planes on it make
 /// shapes that noise on the planes changes (on the box prior, truth and
 /// start are both nearly the box). Its weights are drawn now
-/// ([`crate::materialised`]: call it inside [`crate::seeded`]).
+/// ([`art_model::materialise`]: call it inside [`crate::seeded`]).
 fn sphere_decoder(device: &Device) -> FieldDecoder {
-    crate::materialised(
-        FieldConfig {
-            plane_channels: 4,
-            hidden: 16,
-            prior: art_render::Prior::Sphere,
-            ..Default::default()
-        }
-        .init(device),
-    )
+    let decoder = FieldConfig {
+        plane_channels: 4,
+        hidden: 16,
+        prior: art_render::Prior::Sphere,
+        ..Default::default()
+    }
+    .init(device);
+    art_model::materialise(&decoder);
+    decoder
 }
 
 /// `v` as a tensor of rows of `cols` values.
