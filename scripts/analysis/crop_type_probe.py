@@ -8,7 +8,7 @@ the 8 crops (4 views × 2 states) go through a shared CNN, pooled over the
 views, into one revolute-vs-prismatic logit. Trained on true boxes (with a
 little jitter) of the training split, it is then scored on true boxes, on
 true boxes moved by noise, and on the boxes the model predicted (from an
-`art benchmark` folder), with the labels of the parts the metric's Hungarian
+`art benchmark --keep-recon` folder), with the labels of the parts the metric's Hungarian
 matching on box centres pairs them with.
 
 Not part of the tool (needs numpy, scipy, pillow and torch from PyPI):

@@ -725,6 +725,9 @@ fn benchmark_a_small_split_beside_the_mean_prior() {
     assert!(printed.contains("## Overall: model vs mean-prior baseline"), "{printed}");
     assert!(printed.contains("## Shift: plain vs random looks"), "{printed}");
     assert!(out.join("looks-metrics.jsonl").is_file());
+    // The random looks' reconstructions are not on the sheet: removed once
+    // scored (without --keep-recon), and their empty folder with them.
+    assert!(!out.join("recon-looks").exists());
     let shifted: Vec<_> =
         std::fs::read_dir(out.join("data-looks")).expect("ls").flatten().collect();
     assert!(!shifted.is_empty() && shifted.iter().all(|e| e.path().join("meta.json").is_file()));

@@ -9,6 +9,7 @@ use art_eval::{evaluate_objects, evaluate_reconstruction, EvalError, EvalOptions
 use art_recon::{reconstruct, write_reconstruction, ReconError, ReconOptions, Weights};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Errors of a benchmark; each names the sample or file at fault.
@@ -69,6 +70,31 @@ pub struct BenchOptions {
     /// each sample is reconstructed twice, without and with the refinement.
     pub recon: ReconOptions,
     pub eval: EvalOptions,
+    /// Which reconstructions stay on disk once scored.
+    pub keep: KeepRecon,
+}
+
+/// Which samples' reconstruction folders a benchmark keeps once they are
+/// scored. A `tiny` reconstruction at the default mesh resolution is 25–50
+/// MB (its OBJ meshes), so keeping every one of a 560-sample split takes
+/// 14–28 GB; the metrics are in `metrics.jsonl` either way.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum KeepRecon {
+    /// Every sample's.
+    #[default]
+    All,
+    /// These samples' (folder names) only; the others are removed as soon
+    /// as they are scored.
+    Only(BTreeSet<String>),
+}
+
+impl KeepRecon {
+    fn keeps(&self, sample: &str) -> bool {
+        match self {
+            KeepRecon::All => true,
+            KeepRecon::Only(kept) => kept.contains(sample),
+        }
+    }
 }
 
 /// Reconstructs each sample into `recon_root/<sample>/` (and, refined,
@@ -89,7 +115,7 @@ pub fn run_benchmark(
         let refined = refined_root(recon_root);
         std::fs::create_dir_all(&refined).map_err(|e| art_core::Error::io(&refined, e))?;
     }
-    Ok(samples
+    let results = samples
         .par_iter()
         .map(|dir| {
             let r = one_sample(dir, weights, prior, opts, recon_root)
@@ -97,7 +123,24 @@ pub fn run_benchmark(
             progress(&sample_name(dir));
             r
         })
-        .collect())
+        .collect();
+    // A root that kept nothing is not left behind empty.
+    for root in [recon_root.to_path_buf(), refined_root(recon_root)] {
+        let _ = std::fs::remove_dir(root);
+    }
+    Ok(results)
+}
+
+/// A sample's category: its ground truth's, or else the folder name's
+/// (`<category>_<seed>_s<sequence>`).
+pub fn sample_category(dir: &Path) -> String {
+    let from_gt =
+        read_parts_json(&dir.join("gt/parts.json"), false).ok().and_then(|gt| gt.category);
+    from_gt.unwrap_or_else(|| category_from_name(&sample_name(dir)))
+}
+
+fn category_from_name(name: &str) -> String {
+    name.rsplitn(3, '_').last().unwrap_or(name).to_string()
 }
 
 fn sample_name(dir: &Path) -> String {
@@ -152,10 +195,7 @@ fn one_sample(
         .map(|out| evaluate_reconstruction(&out, &gt, novel.as_ref(), &opts.eval))
         .transpose()
         .map_err(eval_err)?;
-    let category = gt.category.clone().unwrap_or_else(|| {
-        // Sample folders are named `<category>_<seed>_s<sequence>`.
-        name.rsplitn(3, '_').last().unwrap_or(&name).to_string()
-    });
+    let category = gt.category.clone().unwrap_or_else(|| category_from_name(&name));
     let baseline = match prior.and_then(|p| p.predict(&category, gt.parts.len(), gt.state_count()))
     {
         None => None,
@@ -163,6 +203,14 @@ fn one_sample(
             evaluate_objects(&pred, &gt, novel.as_ref(), &opts.eval, &gt_path).map_err(eval_err)?,
         ),
     };
+    if !opts.keep.keeps(&name) {
+        for root in [recon_root.to_path_buf(), refined_root(recon_root)] {
+            let folder = root.join(&name);
+            if folder.exists() {
+                std::fs::remove_dir_all(&folder).map_err(|e| art_core::Error::io(&folder, e))?;
+            }
+        }
+    }
     Ok(Record { sample: name, category, parts: gt.parts.len(), model, baseline, refined })
 }
 

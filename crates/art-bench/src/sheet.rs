@@ -105,6 +105,26 @@ fn input_tile(cap: &Capture, i: usize) -> Result<RgbImage, Error> {
     }))
 }
 
+/// The samples of a benchmark's [`reconstructions_sheet`], chosen before
+/// any is reconstructed (so that the others need not be kept): of the
+/// sorted categories of `samples` ([`crate::run::sample_category`]), at
+/// most `count` spread evenly over the list, and of each the first sample
+/// in `samples`' order.
+pub fn sheet_samples(samples: &[PathBuf], count: usize) -> Vec<PathBuf> {
+    let tagged: Vec<(PathBuf, String)> =
+        samples.iter().map(|s| (s.clone(), crate::run::sample_category(s))).collect();
+    let mut categories: Vec<&str> = tagged.iter().map(|(_, c)| c.as_str()).collect();
+    categories.sort_unstable();
+    categories.dedup();
+    let n = categories.len().min(count);
+    (0..n)
+        .filter_map(|i| {
+            let category = categories[i * categories.len() / n];
+            tagged.iter().find(|(_, c)| c == category).map(|(s, _)| s.clone())
+        })
+        .collect()
+}
+
 /// One object of a [`reconstructions_sheet`]: its sample folder, the
 /// prediction and the ground truth.
 #[derive(Debug, Clone)]
@@ -157,4 +177,32 @@ pub fn reconstructions_sheet(rows: &[SheetRow], tile: u32) -> Result<RgbImage, E
 /// Writes [`reconstructions_sheet`] as PNG to `out`, atomically.
 pub fn write_reconstructions_sheet(rows: &[SheetRow], tile: u32, out: &Path) -> Result<(), Error> {
     write_png(&reconstructions_sheet(rows, tile)?, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(paths: &[PathBuf]) -> Vec<String> {
+        paths
+            .iter()
+            .map(|p| p.file_name().expect("a name").to_string_lossy().into_owned())
+            .collect()
+    }
+
+    /// Folders without a ground truth: their categories come from their
+    /// names. Each category's first sample in the list's order, the
+    /// categories spread evenly when there are more than the sheet holds.
+    #[test]
+    fn the_sheet_takes_each_chosen_category_s_first_sample() {
+        let dirs = |list: &[&str]| list.iter().map(|n| PathBuf::from("/nowhere").join(n)).collect();
+        let few: Vec<PathBuf> =
+            dirs(&["oven_2000001_s0", "door_2000000_s0", "oven_2000000_s0", "door_2000001_s0"]);
+        assert_eq!(names(&sheet_samples(&few, 8)), ["door_2000000_s0", "oven_2000001_s0"]);
+        let many: Vec<PathBuf> =
+            (0..10).map(|i| PathBuf::from(format!("c{i}_2000000_s0"))).collect();
+        let chosen = names(&sheet_samples(&many, 4));
+        assert_eq!(chosen, ["c0_2000000_s0", "c2_2000000_s0", "c5_2000000_s0", "c7_2000000_s0"]);
+        assert!(sheet_samples(&[], 8).is_empty());
+    }
 }

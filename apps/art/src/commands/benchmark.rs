@@ -1,7 +1,8 @@
 //! `art benchmark`: reconstruct and evaluate every sample of a dataset split
 //! beside the mean-prior baseline; writes OUT/metrics.jsonl, OUT/report.md,
-//! OUT/*.png and OUT/recon/<sample>/ (the reconstructions); with --looks the
-//! same samples rendered with random looks beside them.
+//! OUT/*.png and OUT/recon/<sample>/ (the reconstructions on the sheet, or
+//! with --keep-recon every one); with --looks the same samples rendered with
+//! random looks beside them.
 
 use super::common::{progress_bar, ReconFlags};
 use anyhow::{Context, Result};
@@ -32,6 +33,12 @@ pub struct Args {
     /// Skip LPIPS (faster).
     #[arg(long)]
     pub no_lpips: bool,
+    /// Keep every sample's reconstruction in OUT/recon/ (and
+    /// OUT/recon-refined/, OUT/recon-looks/), 25–50 MB each. Without it
+    /// only the reconstructions on OUT/reconstructions.png are kept, and
+    /// the others removed once scored: the metrics are in metrics.jsonl.
+    #[arg(long)]
+    pub keep_recon: bool,
     /// Output folder, written atomically.
     /// An existing one is replaced only if an art command wrote it (or
     /// with --force), never if it holds an input.
@@ -54,12 +61,13 @@ pub fn run(args: Args) -> Result<()> {
 
 fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOptions>) -> Result<()> {
     use art_bench::report::{write_report, ReportInfo};
-    use art_bench::run::{run_benchmark, write_metrics_jsonl, BenchOptions};
+    use art_bench::run::{run_benchmark, write_metrics_jsonl, BenchOptions, KeepRecon};
     let started = std::time::Instant::now();
     let mut samples = art_data::dataset::sample_dirs(&a.data)?;
     if let Some(n) = a.limit {
         samples.truncate(n);
     }
+    let sheet = art_bench::sheet::sheet_samples(&samples, SHEET_OBJECTS);
     let device = art_model::default_device();
     let weights = art_recon::load_weights(weights_dir, &device)?;
     let prior = a
@@ -72,6 +80,10 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
     opts.recon.mesh_res = a.recon.mesh_res;
     opts.recon.refine = refine;
     opts.recon.axis_snap_deg = a.recon.axis_snap;
+    if !a.keep_recon {
+        let names = sheet.iter().filter_map(|s| s.file_name());
+        opts.keep = KeepRecon::Only(names.map(|n| n.to_string_lossy().into_owned()).collect());
+    }
     if !a.no_lpips {
         let lpips = art_lpips::Lpips::load_default(&device).context("loading the LPIPS weights")?;
         opts.eval.lpips = Some(art_eval::lpips_hook(lpips, device));
@@ -91,8 +103,15 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
     )?;
     bar.finish_and_clear();
     write_metrics_jsonl(&results, &dir.path().join("metrics.jsonl"))?;
-    let looks =
-        if a.looks { Some(shift_records(&samples, &weights, &opts, dir.path())?) } else { None };
+    let looks = if a.looks {
+        // No sheet of the random looks: none of their reconstructions is
+        // needed once scored.
+        let keep = if a.keep_recon { KeepRecon::All } else { KeepRecon::Only(Default::default()) };
+        let opts = BenchOptions { keep, ..opts.clone() };
+        Some(shift_records(&samples, &weights, &opts, dir.path())?)
+    } else {
+        None
+    };
     let (mut records, mut failures) = (vec![], vec![]);
     for r in results {
         match r {
@@ -112,7 +131,7 @@ fn benchmark(a: Args, weights_dir: &Path, refine: Option<art_recon::RefineOption
         looks,
     };
     write_report(&records, &info, dir.path())?;
-    write_reconstructions_sheet(&records, &a.data, dir.path())?;
+    write_reconstructions_sheet(&sheet, &records, dir.path())?;
     let out = dir.commit()?;
     let md = std::fs::read_to_string(out.join("report.md"))?;
     println!("{md}");
@@ -164,30 +183,26 @@ fn shift_records(
 /// Objects on `reconstructions.png`.
 const SHEET_OBJECTS: usize = 8;
 
-/// `OUT/reconstructions.png`: [`SHEET_OBJECTS`] scored samples, the first
-/// of each of that many categories spread evenly over the sorted list of
-/// the categories scored, each with its inputs, the reconstruction (from
+/// `OUT/reconstructions.png`: the samples of [`art_bench::sheet::sheet_samples`]
+/// that scored, each with its inputs, the reconstruction (from
 /// `OUT/recon/`) and the truth.
 fn write_reconstructions_sheet(
+    sheet: &[PathBuf],
     records: &[art_bench::run::Record],
-    data: &Path,
     out: &Path,
 ) -> Result<()> {
     use art_core::formats::parts_json::read_parts_json;
-    let mut categories: Vec<&str> = records.iter().map(|r| r.category.as_str()).collect();
-    categories.sort_unstable();
-    categories.dedup();
-    let n = categories.len().min(SHEET_OBJECTS);
     let mut rows = vec![];
-    for i in 0..n {
-        let category = categories[i * categories.len() / n];
-        let Some(record) = records.iter().find(|r| r.category == category) else { continue };
-        let sample = data.join(&record.sample);
-        let recon = out.join("recon").join(&record.sample);
+    for sample in sheet {
+        let name = sample.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if !records.iter().any(|r| r.sample == name) {
+            continue;
+        }
+        let recon = out.join("recon").join(&name);
         rows.push(art_bench::sheet::SheetRow {
             pred: art_eval::with_box_meshes(read_parts_json(&recon.join("parts.json"), true)?),
             gt: read_parts_json(&sample.join("gt/parts.json"), true)?,
-            sample,
+            sample: sample.clone(),
         });
     }
     if !rows.is_empty() {
