@@ -512,6 +512,24 @@ fn cameras_moved_or_scaled_out_of_the_object_frame_are_normalised_or_refused() {
         assert!(t.iter().all(|v| (v - centre).abs() < 0.5 * scale), "{name}: centre {t:?}");
         assert!((got / scale - 1.0).abs() < 0.3, "{name}: scale {got}");
     }
+    // `--refine` on an estimated frame fits its turn and scale too, and the
+    // record carries the correction: the estimate's scale times the fit's.
+    let refine = ["--refine", "5", "--refine-set", "rays=64", "--refine-set", "eval_stride=8"];
+    ok(d, &[&["reconstruct", "moved", "-o", "moved-refined"][..], &refine].concat());
+    let read = |p: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(p)).expect("read")).expect("json")
+    };
+    let report = read("moved-refined/refine.json");
+    assert!(report["options"]["frame_lr"].as_f64().expect("frame_lr") > 0.0, "{report}");
+    assert_eq!(report["kept"], true, "{report}");
+    let correction = report["frame_correction"]["scale"].as_f64().expect("a correction");
+    let estimated = read("moved-rec/parts.json")["capture_from_object"]["scale"].as_f64();
+    let refined = read("moved-refined/parts.json")["capture_from_object"]["scale"].as_f64();
+    let (estimated, refined) = (estimated.expect("scale"), refined.expect("scale"));
+    assert!(
+        (refined - estimated * correction).abs() < 1e-9,
+        "{refined} vs {estimated} × {correction}"
+    );
     // `--frame capture`: the outputs carried back to where the object
     // stood (about +100), with no record and no object-frame field.
     ok(d, &["reconstruct", "moved", "--frame", "capture", "-o", "moved-capture"]);
@@ -527,10 +545,18 @@ fn cameras_moved_or_scaled_out_of_the_object_frame_are_normalised_or_refused() {
     }
     assert!(!d.join("moved-capture/field.safetensors").exists());
     assert!(d.join("moved-capture/object.urdf").exists());
-    // The capture as it was reconstructs in its own frame, with no record.
-    ok(d, &["reconstruct", s.to_str().expect("utf-8"), "-o", "rec"]);
+    // The capture as it was reconstructs in its own frame, with no record,
+    // refined or not: its frame is not fitted.
+    let own = s.to_str().expect("utf-8");
+    ok(d, &["reconstruct", own, "-o", "rec"]);
     let parts = std::fs::read_to_string(d.join("rec/parts.json")).expect("parts.json");
     assert!(!parts.contains("capture_from_object"));
+    ok(d, &[&["reconstruct", own, "-o", "rec-refined"][..], &refine].concat());
+    let parts = std::fs::read_to_string(d.join("rec-refined/parts.json")).expect("parts.json");
+    assert!(!parts.contains("capture_from_object"));
+    let report = read("rec-refined/refine.json");
+    assert_eq!(report["options"]["frame_lr"], 0.0, "{report}");
+    assert!(report.get("frame_correction").is_none(), "{report}");
 }
 
 /// A capture re-cropped to 4:3 at 4× its resolution (`art repose

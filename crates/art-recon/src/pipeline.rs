@@ -642,7 +642,13 @@ pub fn reconstruct(
                 .map(|(view, f)| RefineView { view, state: f.state })
                 .collect();
             let progress = |done, all| opts.progress.report("refining", done, all);
-            let (out, tuned, report) = refine(&weights.decoder, &out, &targets, ropts, &progress)?;
+            // The frame is fitted only where it was estimated: a capture in
+            // the object frame has its own.
+            let ropts = match &capture_from_object {
+                Some(_) => ropts.clone(),
+                None => RefineOptions { frame_lr: 0.0, ..ropts.clone() },
+            };
+            let (out, tuned, report) = refine(&weights.decoder, &out, &targets, &ropts, &progress)?;
             if !report.kept {
                 warnings.push(format!(
                     "--refine did not lower the loss on the capture ({:.5} → {:.5}); kept the \
@@ -662,7 +668,16 @@ pub fn reconstruct(
     let t_refine = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
     let mut object = object_from_output(&out.articulation, cfg, cap.state_count);
-    object.capture_from_object = capture_from_object;
+    // A frame corrected while refining: the refined parts live in it.
+    let correction = refine_report.as_ref().and_then(|r| r.frame_correction);
+    object.capture_from_object = match correction {
+        None => capture_from_object,
+        Some(c) => Some(
+            capture_from_object
+                .unwrap_or_else(art_core::Similarity::identity)
+                .compose(&c.similarity()),
+        ),
+    };
     let mut textured = Vec::with_capacity(parts);
     let mut mesh_profile = Vec::with_capacity(parts);
     for k in 0..parts {

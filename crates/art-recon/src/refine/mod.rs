@@ -24,6 +24,11 @@
 //! ([`RefineOptions::other_kind_below`], off by default), the other type is
 //! fitted too and kept if it fits clearly better.
 //!
+//! Where the object frame was estimated (`--normalise`), its turn about up
+//! and its scale are fitted too ([`FrameCorrection`]): the network follows
+//! the frame it is given, so the estimate's errors are in every part, and
+//! only a change of the whole frame can take them out.
+//!
 //! The data term is measured before and after on a fixed grid of rays of
 //! every view (midpoint samples, no randomness); if the refined value is
 //! not below the starting one, the prediction is kept and the report says
@@ -121,6 +126,17 @@ pub struct RefineOptions {
     /// whose data term fell by 40 % or more were right, the wrong ones fell
     /// by at most 18 %.
     pub other_kind_margin: f64,
+    /// Adam learning rate of a correction of the object frame fitted with
+    /// the parts: a turn about +Z (radians) and a log-scale
+    /// ([`FrameCorrection`]), which carry every part at once; 0 keeps the
+    /// frame. `art reconstruct` fits it only where it estimated the frame
+    /// (`--normalise`), whose heading and size are approximate; a capture
+    /// in the object frame keeps its own. Default 0.003: on 48 re-posed
+    /// validation captures the frame's rotation error 2.72° → 2.23° and
+    /// its size's mean |log ratio| 0.028 → 0.023, the refined gIoU
+    /// distance −0.024 and axis error −0.41°; at 0.01 the size got worse
+    /// (docs/experiments.md, "The frame fitted while refining").
+    pub frame_lr: f64,
     pub seed: u64,
 }
 
@@ -144,6 +160,7 @@ impl Default for RefineOptions {
             eval_stride: 4,
             other_kind_below: 0.0,
             other_kind_margin: 0.75,
+            frame_lr: 0.003,
             seed: 0,
         }
     }
@@ -207,10 +224,41 @@ pub struct RefineReport {
     /// ([`RefineOptions::other_kind_below`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub other_kind: Option<OtherKind>,
+    /// The object frame's correction, when it was fitted
+    /// ([`RefineOptions::frame_lr`]) and the result kept: the refined parts
+    /// live in the corrected frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frame_correction: Option<FrameCorrection>,
     pub seconds: f64,
     /// Where the seconds went.
     pub split: RefineSplit,
     pub losses: Vec<RefineStep>,
+}
+
+/// A turn and scale of the object frame about its origin and up axis: a
+/// point `x` of the corrected frame is `scale · R_z(yaw) · x` in the frame
+/// the network ran in. The centre is not fitted: where the frame is
+/// estimated it is the cameras' focus, exact when they aim at the object,
+/// and a fitted shift drifted from it (docs/experiments.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FrameCorrection {
+    /// Radians about +Z.
+    pub yaw: f64,
+    pub scale: f64,
+}
+
+impl FrameCorrection {
+    /// `network_frame_from_corrected` as a similarity.
+    pub fn similarity(&self) -> art_core::Similarity {
+        art_core::Similarity {
+            rotation: art_core::nalgebra::Rotation3::from_axis_angle(
+                &art_core::Vec3::z_axis(),
+                self.yaw,
+            ),
+            translation: art_core::Vec3::zeros(),
+            scale: self.scale,
+        }
+    }
 }
 
 /// The fit with the other motion type for one part.
@@ -350,12 +398,47 @@ fn rays_of(views: &[RefineView], picks: &[(usize, usize)], device: &Device) -> R
     Rays::from_core(&rays, device)
 }
 
+/// The frame correction being fitted: `[1]` yaw (radians), `[1]` log
+/// scale.
+#[derive(Module, Debug)]
+struct FrameParams {
+    yaw: Param<Tensor<1>>,
+    log_scale: Param<Tensor<1>>,
+}
+
+/// Rays of the network's frame in the corrected one: a point `x` there is
+/// `e^{−σ} R_z(−ψ) x` here (the inverse of [`FrameCorrection`]);
+/// directions only turn.
+fn rays_in_corrected(rays: Rays, yaw: Tensor<1>, log_scale: Tensor<1>) -> Rays {
+    let (c, s) = (yaw.clone().cos().reshape([1, 1]), yaw.sin().reshape([1, 1]));
+    let turn = |v: Tensor<2>| {
+        let (x, y, z) = (v.clone().narrow(1, 0, 1), v.clone().narrow(1, 1, 1), v.narrow(1, 2, 1));
+        Tensor::cat(
+            vec![x.clone() * c.clone() + y.clone() * s.clone(), y * c.clone() - x * s.clone(), z],
+            1,
+        )
+    };
+    let shrink = (-log_scale).exp().reshape([1, 1]);
+    Rays { origins: turn(rays.origins) * shrink, directions: turn(rays.directions) }
+}
+
+/// [`rays_in_corrected`] with fixed values `[yaw, log scale]`.
+fn rays_in_fixed_frame(rays: Rays, frame: &[f64; 2], device: &Device) -> Rays {
+    let t = |v: &[f64]| {
+        let v: Vec<f32> = v.iter().map(|&x| x as f32).collect();
+        let n = v.len();
+        Tensor::<1>::from_data(TensorData::new(v, [n]), device)
+    };
+    rays_in_corrected(rays, t(&frame[0..1]), t(&frame[1..2]))
+}
+
 /// The data term on the fixed rays, without gradients: (RGB MSE, mask MSE).
 #[allow(clippy::too_many_arguments)]
 fn measure(
     decoder: &FieldDecoder,
     out: &ModelOutput,
     kinds: &[Option<JointKind>],
+    frame: Option<&[f64; 2]>,
     views: &[RefineView],
     fixed: &[Vec<(usize, usize)>],
     options: &RenderOptions,
@@ -366,7 +449,11 @@ fn measure(
     for (t, picks) in fixed.iter().enumerate() {
         let parts = output_parts(out, kinds, t);
         for chunk in picks.chunks(CHUNK) {
-            let r = render(decoder, &parts, &rays_of(views, chunk, device), options)?;
+            let mut rays = rays_of(views, chunk, device);
+            if let Some(frame) = frame {
+                rays = rays_in_fixed_frame(rays, frame, device);
+            }
+            let r = render(decoder, &parts, &rays, options)?;
             let (rgb, mask) = targets(views, chunk, device);
             rgb_sse += (r.composite.rgb - rgb).square().sum().into_scalar::<f32>() as f64 / 3.0;
             mask_sse += (r.composite.opacity - mask).square().sum().into_scalar::<f32>() as f64;
@@ -443,6 +530,8 @@ fn to_device<const D: usize>(t: Tensor<D>, device: &Device) -> Tensor<D> {
 struct Fit {
     out: ModelOutput,
     tuned: Option<FieldDecoder>,
+    /// `[yaw, log scale]`, when fitted.
+    frame: Option<[f64; 2]>,
     rgb: f64,
     mask: f64,
     losses: Vec<RefineStep>,
@@ -520,7 +609,7 @@ pub fn refine(
     let mut split = RefineSplit::default();
     let clock = Instant::now();
     let (rgb0, mask0) =
-        measure(decoder, out, &kinds, views, &target.fixed, &target.eval_options, &device)?;
+        measure(decoder, out, &kinds, None, views, &target.fixed, &target.eval_options, &device)?;
     split.measure += clock.elapsed().as_secs_f64();
     // The data term on the fixed rays, as it is compared before and after.
     let data_term = |rgb: f64, mask: f64| rgb + opts.mask_weight * mask;
@@ -565,6 +654,10 @@ pub fn refine(
         kept,
         kind_probability,
         other_kind,
+        frame_correction: best
+            .frame
+            .filter(|_| kept)
+            .map(|f| FrameCorrection { yaw: f[0], scale: f[1].exp() }),
         seconds: started.elapsed().as_secs_f64(),
         split,
         losses: best.losses,
@@ -636,6 +729,9 @@ fn fit(
         pivot: param(&a.pivot, &ad),
     };
     let mut values = ValueParams { dynamics: param(&a.dynamics, &ad) };
+    let fit_frame = opts.frame_lr > 0.0;
+    let zero = || Param::from_tensor(Tensor::<1>::zeros([1], &ad).require_grad());
+    let mut frame = FrameParams { yaw: zero(), log_scale: zero() };
     let tune_decoder = opts.decoder_lr.is_some_and(|lr| lr > 0.0);
     // `train()`: loaded weights are in the validation state, whose
     // parameters a fork would leave without gradients
@@ -647,6 +743,7 @@ fn fit(
     let adam = || AdamConfig::new().with_beta_2(0.99).init();
     let (mut planes_opt, mut pose_opt, mut values_opt, mut dec_opt) =
         (adam(), adam(), adam(), adam());
+    let mut frame_opt = adam();
     let center0 = to_device(a.center.clone(), &ad);
     let size0 = to_device(a.size.clone(), &ad);
     let n_fg = (opts.foreground.clamp(0.0, 1.0) * opts.rays as f64).round() as usize;
@@ -685,7 +782,11 @@ fn fit(
                 kinds,
                 t,
             );
-            let r = render(&dec, &parts, &rays_of(views, picks, &ad), &options)?;
+            let mut rays = rays_of(views, picks, &ad);
+            if fit_frame {
+                rays = rays_in_corrected(rays, frame.yaw.val(), frame.log_scale.val());
+            }
+            let r = render(&dec, &parts, &rays, &options)?;
             let (rgb, mask) = targets(views, picks, &ad);
             let share = picks.len() as f64 / opts.rays as f64;
             rgb_loss = rgb_loss + (r.composite.rgb - rgb).square().mean().reshape([1]) * share;
@@ -727,6 +828,7 @@ fn fit(
         let pose_grads = GradientsParams::from_module(&mut grads, &pose);
         let values_grads = GradientsParams::from_module(&mut grads, &values);
         let decoder_grads = tune_decoder.then(|| GradientsParams::from_module(&mut grads, &dec));
+        let frame_grads = fit_frame.then(|| GradientsParams::from_module(&mut grads, &frame));
         split.backward += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
         let f = lr_factor(step, opts.steps);
@@ -739,6 +841,9 @@ fn fit(
         }
         if opts.values_lr > 0.0 {
             values = values_opt.step(f * opts.values_lr, values, values_grads);
+        }
+        if let Some(g) = frame_grads {
+            frame = frame_opt.step(f * opts.frame_lr, frame, g);
         }
         // the optimiser's work may be queued: wait for it, for a true split
         ad.sync().map_err(|e| ReconError::Input(format!("device sync: {e:?}")))?;
@@ -756,18 +861,21 @@ fn fit(
     r.dynamics = to_device(values.dynamics.val(), &device).clamp(-1.0, 1.0);
     let tuned = tune_decoder.then(|| dec.valid());
     let eval_decoder = tuned.as_ref().unwrap_or(decoder);
+    let scalar = |t: Tensor<1>| t.into_data().iter::<f32>().map(f64::from).collect::<Vec<_>>();
+    let frame = fit_frame.then(|| [scalar(frame.yaw.val())[0], scalar(frame.log_scale.val())[0]]);
     let clock = Instant::now();
     let (rgb, mask) = measure(
         eval_decoder,
         &refined,
         kinds,
+        frame.as_ref(),
         views,
         &target.fixed,
         &target.eval_options,
         &device,
     )?;
     split.measure += clock.elapsed().as_secs_f64();
-    Ok(Fit { out: refined, tuned, rgb, mask, losses })
+    Ok(Fit { out: refined, tuned, frame, rgb, mask, losses })
 }
 
 #[cfg(test)]

@@ -128,6 +128,69 @@ fn refining_fits_the_capture_and_keeps_what_it_cannot_improve() {
     assert_eq!(moved, 0.0);
 }
 
+/// The rays' map into the corrected frame is the inverse of the
+/// correction's similarity: origins as points, directions turned.
+#[test]
+fn rays_in_the_corrected_frame_follow_the_correction_s_inverse() {
+    let device = Device::flex();
+    let c = FrameCorrection { yaw: 0.3, scale: 1.2 };
+    let ray = art_core::Ray::new(Vec3::new(0.4, -2.0, 0.7), Vec3::new(-0.1, 0.9, -0.3));
+    let rays = Rays::from_core(&[ray], &device);
+    let frame = [c.yaw, c.scale.ln()];
+    let moved = rays_in_fixed_frame(rays, &frame, &device);
+    let values = |t: Tensor<2>| t.into_data().iter::<f32>().map(f64::from).collect::<Vec<_>>();
+    let inverse = c.similarity().inverse();
+    let origin = inverse.apply_point(&ray.origin);
+    let direction = inverse.apply_direction(&ray.direction.normalize());
+    for (got, want) in values(moved.origins).iter().zip(origin.iter()) {
+        assert!((got - want).abs() < 1e-5, "origin {got} vs {want}");
+    }
+    for (got, want) in values(moved.directions).iter().zip(direction.iter()) {
+        assert!((got - want).abs() < 1e-5, "direction {got} vs {want}");
+    }
+}
+
+/// A capture whose frame is turned by 4.6° about up and scaled by 1.05
+/// against the prediction's (the prediction itself exact): fitting the
+/// frame alone finds the turn and the scale.
+#[test]
+fn refining_the_frame_finds_how_the_capture_is_turned_and_scaled() {
+    let device = Device::flex();
+    let (decoder, truth) = crate::seeded(&device, 5, || {
+        let planes = Tensor::<5>::random([1, 6, 4, 8, 8], Distribution::Normal(0.0, 0.5), &device);
+        (sphere_decoder(&device), planes)
+    });
+    let start = output(truth, &device);
+    let turned = FrameCorrection { yaw: 0.08, scale: 1.05 };
+    let network_from_object = turned.similarity();
+    let prepared: Vec<PreparedView> = capture(&decoder, &start, &device)
+        .into_iter()
+        .map(|v| {
+            let world_from_camera = network_from_object.apply_isometry(&v.camera.world_from_camera);
+            PreparedView { camera: Camera { world_from_camera, ..v.camera }, ..v }
+        })
+        .collect();
+    let views: Vec<RefineView> =
+        prepared.iter().map(|view| RefineView { view, state: 0 }).collect();
+    let opts = RefineOptions {
+        steps: 60,
+        rays: 256,
+        planes_lr: 0.0,
+        articulation_lr: 0.0,
+        values_lr: 0.0,
+        decoder_lr: None,
+        importance_samples: 0,
+        eval_stride: 1,
+        frame_lr: 0.01,
+        ..Default::default()
+    };
+    let (_, _, report) = refine(&decoder, &start, &views, &opts, &|_, _| {}).expect("refine");
+    assert!(report.kept, "{report:?}");
+    let found = report.frame_correction.expect("a frame correction");
+    assert!((found.yaw - turned.yaw).abs() < 0.02, "{found:?}");
+    assert!((found.scale - turned.scale).abs() < 0.015, "{found:?}");
+}
+
 #[test]
 fn settings_are_read_from_the_command_line() {
     let o = RefineOptions::from_args("default", &[]).expect("default");
