@@ -75,9 +75,10 @@ pub struct BenchOptions {
 }
 
 /// Which samples' reconstruction folders a benchmark keeps once they are
-/// scored. A `tiny` reconstruction at the default mesh resolution is 25–50
-/// MB (its OBJ meshes), so keeping every one of a 560-sample split takes
-/// 14–28 GB; the metrics are in `metrics.jsonl` either way.
+/// scored. A `tiny` reconstruction at the default mesh resolution is 10–35
+/// MB (mostly its OBJ meshes), so keeping every one of a 560-sample split
+/// takes about 10 GB, twice that refined; the metrics are in
+/// `metrics.jsonl` either way.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub enum KeepRecon {
     /// Every sample's.

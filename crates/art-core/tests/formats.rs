@@ -362,6 +362,35 @@ fn obj_round_trip_keeps_geometry_colours_and_texture() {
     }
 }
 
+/// A baked mesh gives every triangle corner its own texture coordinate:
+/// the file then has a `v` line per position (and colour), a `vt` line per
+/// corner, and reads back as it was written.
+#[test]
+fn obj_with_a_uv_per_corner_writes_each_position_once() {
+    let corners = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let other = [[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
+    let positions: Vec<[f32; 3]> = corners.into_iter().chain(other).collect();
+    let m = art_core::TriMesh {
+        triangles: vec![[0, 1, 2], [3, 4, 5]],
+        uvs: Some((0..6).map(|i| [i as f32 / 8.0, 0.5]).collect()),
+        colors: Some(positions.iter().map(|p| [p[0], p[1], 0.5]).collect()),
+        positions,
+        base_color: [1.0; 3],
+        texture: None,
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    obj::write_obj(&m, dir.path(), "m").expect("write");
+    let text = std::fs::read_to_string(dir.path().join("m.obj")).expect("read");
+    let count = |prefix: &str| text.lines().filter(|l| l.starts_with(prefix)).count();
+    assert_eq!((count("v "), count("vt "), count("f ")), (4, 6, 2), "{text}");
+    assert!(text.contains("f 2/4 4/5 3/6"), "{text}");
+    let back = obj::read_obj(&dir.path().join("m.obj")).expect("read");
+    assert_eq!(back.positions, m.positions);
+    assert_eq!(back.triangles, m.triangles);
+    assert_eq!(back.uvs, m.uvs);
+    assert_eq!(back.colors, m.colors);
+}
+
 #[test]
 fn glb_parses_with_one_node_per_part_under_a_y_up_root() {
     let obj = example_object();

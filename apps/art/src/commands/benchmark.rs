@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long)]
     pub no_lpips: bool,
     /// Keep every sample's reconstruction in OUT/recon/ (and
-    /// OUT/recon-refined/, OUT/recon-looks/), 25–50 MB each. Without it
+    /// OUT/recon-refined/, OUT/recon-looks/), 10–35 MB each. Without it
     /// only the reconstructions on OUT/reconstructions.png are kept, and
     /// the others removed once scored: the metrics are in metrics.jsonl.
     #[arg(long)]

@@ -8,7 +8,9 @@ use std::path::Path;
 
 /// Writes `dir/NAME.obj`, `dir/NAME.mtl` and, if the mesh has a texture,
 /// `dir/NAME.png`. Vertices are written in first-use order
-/// ([`TriMesh::in_first_use_order`]) so that reading keeps their order.
+/// ([`TriMesh::in_first_use_order`]) so that reading keeps their order;
+/// with texture coordinates, a `vt` line per vertex and a `v` line per
+/// distinct position and colour.
 pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
     let ordered = mesh.in_first_use_order();
     let mesh = &ordered;
@@ -18,7 +20,22 @@ pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
     // The object name must differ from the URDF link name (`part_K`):
     // yourdfpy otherwise drops the <collision> origin offset.
     let _ = writeln!(obj, "o {name}_mesh");
+    let uvs = mesh.uvs.as_ref().filter(|u| u.len() == mesh.positions.len());
+    // With texture coordinates, each vertex keeps its own `vt` line but
+    // vertices at one position (of one colour) share a `v` line: a baked
+    // texture gives every triangle corner its own UV, and writing the
+    // position again for each tripled the file. Without them, `v` lines are
+    // the vertices.
+    let position_of = match uvs {
+        Some(_) => shared_positions(mesh),
+        None => (0..mesh.positions.len()).collect(),
+    };
+    let mut written = 0;
     for (i, p) in mesh.positions.iter().enumerate() {
+        if position_of[i] < written {
+            continue;
+        }
+        written += 1;
         match &mesh.colors {
             Some(c) => {
                 let c = c[i];
@@ -29,7 +46,6 @@ pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
             }
         }
     }
-    let uvs = mesh.uvs.as_ref().filter(|u| u.len() == mesh.positions.len());
     if let Some(uvs) = uvs {
         for t in uvs {
             let _ = writeln!(obj, "vt {} {}", t[0], t[1]);
@@ -37,9 +53,10 @@ pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
     }
     let _ = writeln!(obj, "usemtl {name}");
     for t in &mesh.triangles {
-        let (a, b, c) = (t[0] + 1, t[1] + 1, t[2] + 1);
+        let [a, b, c] = t.map(|i| i as usize + 1);
         if uvs.is_some() {
-            let _ = writeln!(obj, "f {a}/{a} {b}/{b} {c}/{c}");
+            let [pa, pb, pc] = t.map(|i| position_of[i as usize] + 1);
+            let _ = writeln!(obj, "f {pa}/{a} {pb}/{b} {pc}/{c}");
         } else {
             let _ = writeln!(obj, "f {a} {b} {c}");
         }
@@ -56,6 +73,21 @@ pub fn write_obj(mesh: &TriMesh, dir: &Path, name: &str) -> Result<()> {
     }
     crate::atomic::write_file(&dir.join(format!("{name}.mtl")), mtl.as_bytes())?;
     crate::atomic::write_file(&dir.join(format!("{name}.obj")), obj.as_bytes())
+}
+
+/// For each vertex of `mesh`, the index of its `v` line: vertices of equal
+/// position and colour (bit for bit) share the line of the first of them,
+/// and the lines are numbered in the order of those first vertices.
+fn shared_positions(mesh: &TriMesh) -> Vec<usize> {
+    let mut line_of = std::collections::HashMap::new();
+    (0..mesh.positions.len())
+        .map(|i| {
+            let colour = mesh.colors.as_ref().map_or([0.0; 3], |c| c[i]);
+            let key = (mesh.positions[i].map(f32::to_bits), colour.map(f32::to_bits));
+            let next = line_of.len();
+            *line_of.entry(key).or_insert(next)
+        })
+        .collect()
 }
 
 /// Encodes a texture as an 8-bit RGB PNG.
