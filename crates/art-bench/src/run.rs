@@ -126,7 +126,7 @@ pub fn run_benchmark(
         })
         .collect();
     // A root that kept nothing is not left behind empty.
-    for root in [recon_root.to_path_buf(), refined_root(recon_root)] {
+    for root in recon_roots(recon_root) {
         let _ = std::fs::remove_dir(root);
     }
     Ok(results)
@@ -205,7 +205,7 @@ fn one_sample(
         ),
     };
     if !opts.keep.keeps(&name) {
-        for root in [recon_root.to_path_buf(), refined_root(recon_root)] {
+        for root in recon_roots(recon_root) {
             let folder = root.join(&name);
             if folder.exists() {
                 std::fs::remove_dir_all(&folder).map_err(|e| art_core::Error::io(&folder, e))?;
@@ -220,6 +220,11 @@ fn one_sample(
 fn refined_root(recon_root: &Path) -> PathBuf {
     let name = recon_root.file_name().map_or_else(|| "recon".into(), |n| n.to_string_lossy());
     recon_root.with_file_name(format!("{name}-refined"))
+}
+
+/// `recon_root` and its refined twin ([`refined_root`]).
+fn recon_roots(recon_root: &Path) -> [PathBuf; 2] {
+    [recon_root.to_path_buf(), refined_root(recon_root)]
 }
 
 /// Reconstructs the sample at `dir` into `out` (replacing it).

@@ -422,14 +422,10 @@ fn rays_in_corrected(rays: Rays, yaw: Tensor<1>, log_scale: Tensor<1>) -> Rays {
     Rays { origins: turn(rays.origins) * shrink, directions: turn(rays.directions) }
 }
 
-/// [`rays_in_corrected`] with fixed values `[yaw, log scale]`.
-fn rays_in_fixed_frame(rays: Rays, frame: &[f64; 2], device: &Device) -> Rays {
-    let t = |v: &[f64]| {
-        let v: Vec<f32> = v.iter().map(|&x| x as f32).collect();
-        let n = v.len();
-        Tensor::<1>::from_data(TensorData::new(v, [n]), device)
-    };
-    rays_in_corrected(rays, t(&frame[0..1]), t(&frame[1..2]))
+/// [`rays_in_corrected`] for a fitted correction.
+fn rays_in_fixed_frame(rays: Rays, frame: &FrameCorrection, device: &Device) -> Rays {
+    let t = |v: f64| Tensor::<1>::from_data(TensorData::new(vec![v as f32], [1]), device);
+    rays_in_corrected(rays, t(frame.yaw), t(frame.scale.ln()))
 }
 
 /// The data term on the fixed rays, without gradients: (RGB MSE, mask MSE).
@@ -438,7 +434,7 @@ fn measure(
     decoder: &FieldDecoder,
     out: &ModelOutput,
     kinds: &[Option<JointKind>],
-    frame: Option<&[f64; 2]>,
+    frame: Option<&FrameCorrection>,
     views: &[RefineView],
     fixed: &[Vec<(usize, usize)>],
     options: &RenderOptions,
@@ -530,8 +526,8 @@ fn to_device<const D: usize>(t: Tensor<D>, device: &Device) -> Tensor<D> {
 struct Fit {
     out: ModelOutput,
     tuned: Option<FieldDecoder>,
-    /// `[yaw, log scale]`, when fitted.
-    frame: Option<[f64; 2]>,
+    /// The frame's correction, when fitted.
+    frame: Option<FrameCorrection>,
     rgb: f64,
     mask: f64,
     losses: Vec<RefineStep>,
@@ -654,10 +650,7 @@ pub fn refine(
         kept,
         kind_probability,
         other_kind,
-        frame_correction: best
-            .frame
-            .filter(|_| kept)
-            .map(|f| FrameCorrection { yaw: f[0], scale: f[1].exp() }),
+        frame_correction: best.frame.filter(|_| kept),
         seconds: started.elapsed().as_secs_f64(),
         split,
         losses: best.losses,
@@ -861,8 +854,10 @@ fn fit(
     r.dynamics = to_device(values.dynamics.val(), &device).clamp(-1.0, 1.0);
     let tuned = tune_decoder.then(|| dec.valid());
     let eval_decoder = tuned.as_ref().unwrap_or(decoder);
-    let scalar = |t: Tensor<1>| t.into_data().iter::<f32>().map(f64::from).collect::<Vec<_>>();
-    let frame = fit_frame.then(|| [scalar(frame.yaw.val())[0], scalar(frame.log_scale.val())[0]]);
+    let frame = fit_frame.then(|| FrameCorrection {
+        yaw: frame.yaw.val().into_scalar::<f32>() as f64,
+        scale: (frame.log_scale.val().into_scalar::<f32>() as f64).exp(),
+    });
     let clock = Instant::now();
     let (rgb, mask) = measure(
         eval_decoder,

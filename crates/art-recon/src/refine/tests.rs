@@ -136,8 +136,7 @@ fn rays_in_the_corrected_frame_follow_the_correction_s_inverse() {
     let c = FrameCorrection { yaw: 0.3, scale: 1.2 };
     let ray = art_core::Ray::new(Vec3::new(0.4, -2.0, 0.7), Vec3::new(-0.1, 0.9, -0.3));
     let rays = Rays::from_core(&[ray], &device);
-    let frame = [c.yaw, c.scale.ln()];
-    let moved = rays_in_fixed_frame(rays, &frame, &device);
+    let moved = rays_in_fixed_frame(rays, &c, &device);
     let values = |t: Tensor<2>| t.into_data().iter::<f32>().map(f64::from).collect::<Vec<_>>();
     let inverse = c.similarity().inverse();
     let origin = inverse.apply_point(&ray.origin);
